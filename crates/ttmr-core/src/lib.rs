@@ -1,0 +1,16 @@
+//! ttmr-core: the physics of a differential-drive robot towing off-axle trailers on fixed and
+//! caster wheels (Amezcua-Semprun, Del Rosario & Chen), derived, corrected and extended.
+pub mod energy;
+pub mod error;
+pub mod integrate;
+pub mod kinematics;
+pub mod model;
+pub mod state;
+pub mod vehicle;
+
+pub(crate) mod chain;
+
+pub use error::{Error, Result};
+pub use model::{Dynamics, Model, Terms};
+pub use state::{State, StateLayout, STATE_CAPACITY};
+pub use vehicle::{Caster, Layout, Robot, Trailer, Vehicle};

@@ -1,0 +1,492 @@
+//! The reduced dynamics M̄(ξ) v̇ + n̄(ξ, ξ̇) v + τ̄_d = B̄ τ (eq 19) in three variants and the state
+//! derivative used by every integrator.
+//!
+//! * [`Dynamics::Paper`]: the paper's model, derived (docs/model.md): caster mass lumped at the
+//!   kingpin, no caster or fixed-wheel spin inertia, and τ̄_d the centripetal force of the caster
+//!   wheels with Ψ̈ neglected (eqs 21–23, corrected).
+//! * [`Dynamics::Exact`]: every caster wheel's mass at its centre (d_cw behind the kingpin) with
+//!   spin and yaw inertia, fixed-wheel spin inertia; exactly energy-consistent.
+//! * [`Dynamics::Kinematic`]: the speeds are prescribed (eq 4 and eqs 12–13 only).
+//!
+//! All variants share one projection (Kane's method): for every body, M̄ += m JᵀJ + I jᵀj and
+//! n̄v += m Jᵀa⁰ + I jᵀα⁰ with J, a⁰ from [`crate::chain`]. The split between M̄, n̄v and τ̄_d is
+//! the paper's: M̄ and n̄v carry each caster as a point mass at its kingpin, and
+//! τ̄_d(u̇) = ΔM u̇ + Δn is everything the caster wheels add beyond that.
+
+use nalgebra::{DMatrix, DVector, RowSVector, SMatrix, SVector, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::chain::{chain_motion, ChainMotion, PointMotion};
+use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
+use crate::vehicle::{Vehicle, MAX_TRAILERS};
+use crate::{Error, Result};
+
+/// Which dynamics to integrate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dynamics {
+    /// The paper's reduced model (eqs 19–23, 28–31), corrected.
+    #[default]
+    Paper,
+    /// The exact, energy-consistent model with caster wheel mass, spin and yaw inertia.
+    Exact,
+    /// Kinematics only: the input is the velocity [v_q, ω_q] (eq 4).
+    Kinematic,
+}
+
+impl Dynamics {
+    /// The TOML spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Dynamics::Paper => "paper",
+            Dynamics::Exact => "exact",
+            Dynamics::Kinematic => "kinematic",
+        }
+    }
+}
+
+/// Smoothing speed of the Coulomb rolling resistance, m/s: F = F_c tanh(s / V).
+pub const COULOMB_SMOOTHING_SPEED: f64 = 1e-3;
+
+/// Most casters over the whole chain.
+const MAX_CASTERS: usize = 4 * MAX_TRAILERS;
+
+/// Per-caster constants, precomputed once.
+#[derive(Debug, Clone, Copy, Default)]
+struct CasterSite {
+    trailer: usize,
+    kingpin_x: f64,
+    kingpin_y: f64,
+    mass: f64,
+    trail: f64,
+    /// I_cw^y / ρ_cw², kg.
+    spin_mass: f64,
+    /// I_cw^z / d_cw², kg.
+    yaw_mass: f64,
+    rolling_resistance: f64,
+    rolling_resistance_coulomb: f64,
+    swivel_friction: f64,
+}
+
+/// A vehicle with a choice of dynamics: the object whose [`Model::state_derivative`] integrators
+/// call. Immutable, `Send + Sync`.
+#[derive(Debug, Clone)]
+pub struct Model {
+    vehicle: Vehicle,
+    layout: StateLayout,
+    dynamics: Dynamics,
+    swivel_disturbance: bool,
+    casters: [CasterSite; MAX_CASTERS],
+}
+
+/// Every term of eq (19) at one state, as plain matrices (for analysis, not the hot path).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Terms {
+    /// M̄: mass matrix with casters lumped at their kingpins (eq 28), U × U.
+    pub mass_matrix: DMatrix<f64>,
+    /// n̄v: Coriolis and centripetal forces (eq 30 times v), U.
+    pub bias: DVector<f64>,
+    /// B̄: input matrix (eq 20), U × 2.
+    pub input_matrix: DMatrix<f64>,
+    /// ΔM: what the caster wheels add to the mass matrix beyond a kingpin point mass (exact only).
+    pub swivel_mass_matrix: DMatrix<f64>,
+    /// Δn: what the caster wheels add to n̄v (the paper's τ̄_d, eqs 21–23, in the paper variant).
+    pub swivel_bias: DVector<f64>,
+    /// Generalized friction forces (rolling resistance, kingpin and wheel friction), U.
+    pub friction: DVector<f64>,
+    /// v̇ at the given torques, U.
+    pub acceleration: DVector<f64>,
+    /// τ̄_d = ΔM v̇ + Δn at the given torques, U.
+    pub swivel_disturbance: DVector<f64>,
+    /// Ψ̇_i, rad/s (eqs 12–13 generalized).
+    pub psi_dot: Vec<f64>,
+    /// ξ̇ = [ẋ_n, ẏ_n, θ̇_n, θ̇_q, θ̇_n2..] (eq 4).
+    pub xi_dot: Vec<f64>,
+}
+
+/// The U-dimensional dynamic terms at one state (hot path).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DynamicTerms<const U: usize> {
+    pub mass: SMatrix<f64, U, U>,
+    pub bias: SVector<f64, U>,
+    pub swivel_mass: SMatrix<f64, U, U>,
+    pub swivel_bias: SVector<f64, U>,
+    pub friction: SVector<f64, U>,
+}
+
+impl<const U: usize> DynamicTerms<U> {
+    fn zero() -> Self {
+        DynamicTerms {
+            mass: SMatrix::zeros(),
+            bias: SVector::zeros(),
+            swivel_mass: SMatrix::zeros(),
+            swivel_bias: SVector::zeros(),
+            friction: SVector::zeros(),
+        }
+    }
+
+    fn add_point_mass(&mut self, mass: f64, point: &PointMotion<U>) {
+        let jt = point.jacobian.transpose();
+        self.mass += jt * point.jacobian * mass;
+        self.bias += jt * point.bias_acceleration * mass;
+    }
+
+    fn add_rotor(
+        &mut self,
+        inertia: f64,
+        rate_jacobian: &RowSVector<f64, U>,
+        bias_acceleration: f64,
+    ) {
+        let jt = rate_jacobian.transpose();
+        self.mass += jt * rate_jacobian * inertia;
+        self.bias += jt * (inertia * bias_acceleration);
+    }
+}
+
+/// Everything computed from one state: kinematics and (unless kinematic) dynamics.
+pub(crate) struct Evaluation<const U: usize> {
+    pub speeds: SVector<f64, U>,
+    pub chain: ChainMotion<U>,
+    pub psi_dot: [f64; MAX_CASTERS],
+    pub terms: DynamicTerms<U>,
+}
+
+impl Model {
+    /// A model of `vehicle` (validated here) with the given dynamics and swivel-disturbance switch
+    /// (off: casters are point masses at their kingpins, τ̄_d = 0).
+    pub fn new(vehicle: Vehicle, dynamics: Dynamics, swivel_disturbance: bool) -> Result<Self> {
+        vehicle.validate()?;
+        if dynamics == Dynamics::Kinematic
+            && vehicle
+                .trailers
+                .iter()
+                .any(|t| !t.layout.constrains_lateral_slip_at_n())
+        {
+            return Err(Error::invalid(
+                "model.dynamics",
+                "\"kinematic\"",
+                "a four-casters-free trailer has no kinematic model (its yaw is a dynamic degree \
+                 of freedom); use \"exact\" or \"paper\"",
+            ));
+        }
+        let layout = StateLayout::new(&vehicle);
+        let mut casters = [CasterSite::default(); MAX_CASTERS];
+        let mut index = 0;
+        for (t, trailer) in vehicle.trailers.iter().enumerate() {
+            let c = &trailer.caster;
+            for (kingpin_x, kingpin_y) in trailer.caster_positions() {
+                casters[index] = CasterSite {
+                    trailer: t,
+                    kingpin_x,
+                    kingpin_y,
+                    mass: c.mass,
+                    trail: c.trail,
+                    spin_mass: c.spin_inertia / (c.wheel_radius * c.wheel_radius),
+                    yaw_mass: c.yaw_inertia / (c.trail * c.trail),
+                    rolling_resistance: c.rolling_resistance,
+                    rolling_resistance_coulomb: c.rolling_resistance_coulomb,
+                    swivel_friction: c.swivel_friction,
+                };
+                index += 1;
+            }
+        }
+        Ok(Model {
+            vehicle,
+            layout,
+            dynamics,
+            swivel_disturbance,
+            casters,
+        })
+    }
+
+    /// The vehicle.
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// The state layout.
+    pub fn layout(&self) -> &StateLayout {
+        &self.layout
+    }
+
+    /// The dynamics variant.
+    pub fn dynamics(&self) -> Dynamics {
+        self.dynamics
+    }
+
+    /// Whether τ̄_d (the caster wheels' swivel effect) is modelled.
+    pub fn swivel_disturbance(&self) -> bool {
+        self.swivel_disturbance
+    }
+
+    /// Number of generalized speeds U (2, plus one per `four-casters-free` trailer).
+    pub fn speed_count(&self) -> usize {
+        self.layout.speeds
+    }
+
+    /// State derivative for state `[x_n, y_n, θ_n, θ_q, Ψ…, v_q, ω_q, (ω_n)]` (see
+    /// [`crate::state`]); `input` is τ = [τ_left, τ_right] (N·m) for the paper and exact
+    /// dynamics and the prescribed velocity [v_q, ω_q] for the kinematic variant (whose speed
+    /// components then have zero derivative). No allocation; N ≥ layout length.
+    pub fn state_derivative<const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> SVector<f64, N> {
+        match self.layout.speeds {
+            2 => self.derivative::<2, N>(state, input),
+            3 => self.derivative::<3, N>(state, input),
+            4 => self.derivative::<4, N>(state, input),
+            5 => self.derivative::<5, N>(state, input),
+            _ => self.derivative::<6, N>(state, input),
+        }
+    }
+
+    fn derivative<const U: usize, const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> SVector<f64, N> {
+        let eval = self.evaluate::<U, N>(state, input);
+        let mut derivative = SVector::<f64, N>::zeros();
+        let layout = &self.layout;
+        let chain = &eval.chain;
+        derivative[X_N] = chain.trailers[0].origin.velocity.x;
+        derivative[Y_N] = chain.trailers[0].origin.velocity.y;
+        derivative[THETA_Q] = eval.speeds[1];
+        for i in 0..layout.trailers {
+            derivative[layout.theta_trailer(i)] = chain.trailers[i].yaw_rate;
+        }
+        derivative.as_mut_slice()[layout.first_psi..layout.first_psi + layout.casters]
+            .copy_from_slice(&eval.psi_dot[..layout.casters]);
+        if self.dynamics != Dynamics::Kinematic {
+            let acceleration = self.acceleration(&eval.terms, input);
+            derivative.as_mut_slice()[layout.first_speed..layout.first_speed + U]
+                .copy_from_slice(acceleration.as_slice());
+        }
+        derivative
+    }
+
+    /// B̄ τ (eq 20): B̄ = (1/ρ_h) [[1, 1], [−w_q/2, w_q/2]], zero rows for the trailers' ω_n.
+    fn generalized_input<const U: usize>(&self, torque: &Vector2<f64>) -> SVector<f64, U> {
+        let robot = &self.vehicle.robot;
+        let mut q = SVector::<f64, U>::zeros();
+        q[0] = (torque[0] + torque[1]) / robot.wheel_radius;
+        q[1] = robot.wheel_separation / 2.0 * (torque[1] - torque[0]) / robot.wheel_radius;
+        q
+    }
+
+    /// v̇ = (M̄ + ΔM)⁻¹ (B̄τ + friction − n̄v − Δn); NaN if the mass matrix is singular.
+    fn acceleration<const U: usize>(
+        &self,
+        terms: &DynamicTerms<U>,
+        torque: &Vector2<f64>,
+    ) -> SVector<f64, U> {
+        let rhs =
+            self.generalized_input::<U>(torque) + terms.friction - terms.bias - terms.swivel_bias;
+        let mass = terms.mass + terms.swivel_mass;
+        match mass.cholesky() {
+            Some(cholesky) => cholesky.solve(&rhs),
+            None => SVector::repeat(f64::NAN),
+        }
+    }
+
+    /// Kinematics of the whole chain and, unless kinematic, every dynamic term.
+    pub(crate) fn evaluate<const U: usize, const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> Evaluation<U> {
+        let layout = &self.layout;
+        let mut speeds = SVector::<f64, U>::zeros();
+        if self.dynamics == Dynamics::Kinematic {
+            speeds[0] = input[0];
+            speeds[1] = input[1];
+        } else {
+            speeds.copy_from_slice(&state.as_slice()[layout.first_speed..layout.first_speed + U]);
+        }
+        let chain = chain_motion::<U, N>(&self.vehicle, layout, state, &speeds);
+        let mut psi_dot = [0.0; MAX_CASTERS];
+        let mut terms = DynamicTerms::zero();
+        let dynamic = self.dynamics != Dynamics::Kinematic;
+        if dynamic {
+            self.add_robot_and_trailer_bodies(&chain, &speeds, &mut terms);
+        }
+        let exact_casters = self.dynamics == Dynamics::Exact && self.swivel_disturbance;
+        for (j, site) in self.casters[..layout.casters].iter().enumerate() {
+            let frame = &chain.trailers[site.trailer];
+            let kingpin = frame.point(site.kingpin_x, site.kingpin_y);
+            let (sin_psi, cos_psi) = state[layout.first_psi + j].sin_cos();
+            let heading = Vector2::new(cos_psi, sin_psi);
+            let normal = Vector2::new(-sin_psi, cos_psi);
+            // No lateral slip of the wheel centre c = k − d e_Ψ: Ψ̇ = (v_k · e_Ψ⊥)/d (eqs 11–13).
+            let rolling_speed = kingpin.velocity.dot(&heading);
+            let swivel_rate = kingpin.velocity.dot(&normal) / site.trail;
+            psi_dot[j] = swivel_rate;
+            if !dynamic {
+                continue;
+            }
+            terms.add_point_mass(site.mass, &kingpin);
+            let along = kingpin.jacobian.transpose() * heading; // g = J_kᵀ e_Ψ
+            let across = kingpin.jacobian.transpose() * normal; // h = J_kᵀ e_Ψ⊥
+            let centripetal = site.trail * swivel_rate * swivel_rate; // d Ψ̇²
+            if exact_casters {
+                let along_acceleration = kingpin.bias_acceleration.dot(&heading) + centripetal;
+                let across_acceleration = kingpin.bias_acceleration.dot(&normal);
+                // Wheel centre moves along e_Ψ only: mass and spin inertia act along g, the yaw
+                // inertia (Ψ̇ = h·u/d) across h; minus the kingpin point mass already in M̄, n̄v.
+                terms.swivel_mass += along * along.transpose() * site.spin_mass
+                    + across * across.transpose() * (site.yaw_mass - site.mass);
+                terms.swivel_bias += along
+                    * (site.mass * centripetal + site.spin_mass * along_acceleration)
+                    + across
+                        * ((site.yaw_mass - site.mass) * across_acceleration
+                            - site.yaw_mass * swivel_rate * rolling_speed);
+            } else if self.swivel_disturbance && self.dynamics == Dynamics::Paper {
+                // Paper: m_cw c̈ = m_cw (k̈ + d Ψ̇² e_Ψ − d Ψ̈ e_Ψ⊥) with Ψ̈ neglected (eqs 21–23).
+                terms.swivel_bias += along * (site.mass * centripetal);
+            }
+            // Rolling resistance along the wheel heading, at the contact (velocity s e_Ψ).
+            let resistance = site.rolling_resistance * rolling_speed
+                + site.rolling_resistance_coulomb
+                    * (rolling_speed / COULOMB_SMOOTHING_SPEED).tanh();
+            terms.friction -= along * resistance;
+            // Kingpin friction on the swivel rate relative to the trailer.
+            if site.swivel_friction > 0.0 {
+                let relative_rate = swivel_rate - frame.yaw_rate;
+                let relative_row = across.transpose() / site.trail - frame.yaw_jacobian;
+                terms.friction -= relative_row.transpose() * (site.swivel_friction * relative_rate);
+            }
+        }
+        Evaluation {
+            speeds,
+            chain,
+            psi_dot,
+            terms,
+        }
+    }
+
+    fn add_robot_and_trailer_bodies<const U: usize>(
+        &self,
+        chain: &ChainMotion<U>,
+        speeds: &SVector<f64, U>,
+        terms: &mut DynamicTerms<U>,
+    ) {
+        let robot = &self.vehicle.robot;
+        let frame = &chain.robot;
+        let half_track = robot.wheel_separation / 2.0;
+        terms.add_point_mass(robot.body_mass, &frame.point(robot.com_offset, 0.0));
+        terms.add_point_mass(robot.wheel_mass, &frame.point(0.0, half_track));
+        terms.add_point_mass(robot.wheel_mass, &frame.point(0.0, -half_track));
+        terms.add_rotor(
+            robot.body_inertia + 2.0 * robot.wheel_yaw_inertia,
+            &frame.yaw_jacobian,
+            frame.yaw_bias_acceleration,
+        );
+        // Wheel spin rates (eq 27): φ̇ = (v_q ∓ ω_q w_q/2)/ρ_h; constant rows, so no bias.
+        for side in [1.0, -1.0] {
+            let mut row = RowSVector::<f64, U>::zeros();
+            row[0] = 1.0 / robot.wheel_radius;
+            row[1] = -side * half_track / robot.wheel_radius;
+            terms.add_rotor(robot.wheel_spin_inertia, &row, 0.0);
+            if robot.wheel_friction > 0.0 {
+                let spin_rate = (row * speeds)[0];
+                terms.friction -= row.transpose() * (robot.wheel_friction * spin_rate);
+            }
+        }
+        for (i, trailer) in self.vehicle.trailers.iter().enumerate() {
+            let frame = &chain.trailers[i];
+            terms.add_point_mass(trailer.body_mass, &frame.point(trailer.com_offset, 0.0));
+            let mut yaw_inertia = trailer.body_inertia;
+            if trailer.layout.has_fixed_wheels() {
+                let half_width = trailer.width / 2.0;
+                yaw_inertia += 2.0 * trailer.fixed_wheel_yaw_inertia;
+                for side in [1.0, -1.0] {
+                    let wheel = frame.point(0.0, side * half_width);
+                    terms.add_point_mass(trailer.fixed_wheel_mass, &wheel);
+                    if self.dynamics == Dynamics::Exact {
+                        // Spin rate (v_w · e_n)/ρ_w; its derivative with u̇ = 0.
+                        let radius = trailer.fixed_wheel_radius;
+                        let row = frame.heading.transpose() * wheel.jacobian / radius;
+                        let bias = (wheel.bias_acceleration.dot(&frame.heading)
+                            + frame.yaw_rate * wheel.velocity.dot(&frame.normal))
+                            / radius;
+                        terms.add_rotor(trailer.fixed_wheel_spin_inertia, &row, bias);
+                    }
+                }
+            }
+            terms.add_rotor(
+                yaw_inertia,
+                &frame.yaw_jacobian,
+                frame.yaw_bias_acceleration,
+            );
+        }
+    }
+
+    /// Checks a state's length against the layout.
+    pub fn check_state_length(&self, len: usize) -> Result<()> {
+        if len == self.layout.len() {
+            Ok(())
+        } else {
+            Err(Error::StateLength {
+                expected: self.layout.len(),
+                got: len,
+                layout: self.layout.describe(),
+            })
+        }
+    }
+
+    /// Every term of eq (19) at `state` (a slice in the layout order) with torques `torque`.
+    pub fn terms(&self, state: &[f64], torque: &Vector2<f64>) -> Result<Terms> {
+        self.check_state_length(state.len())?;
+        let mut full = crate::state::State::zeros();
+        full.as_mut_slice()[..state.len()].copy_from_slice(state);
+        Ok(match self.layout.speeds {
+            2 => self.terms_u::<2>(&full, torque),
+            3 => self.terms_u::<3>(&full, torque),
+            4 => self.terms_u::<4>(&full, torque),
+            5 => self.terms_u::<5>(&full, torque),
+            _ => self.terms_u::<6>(&full, torque),
+        })
+    }
+
+    fn terms_u<const U: usize>(&self, state: &crate::state::State, torque: &Vector2<f64>) -> Terms {
+        let eval = self.evaluate::<U, { crate::state::STATE_CAPACITY }>(state, torque);
+        let t = &eval.terms;
+        let acceleration = if self.dynamics == Dynamics::Kinematic {
+            SVector::<f64, U>::zeros()
+        } else {
+            self.acceleration(t, torque)
+        };
+        let disturbance = t.swivel_mass * acceleration + t.swivel_bias;
+        let mut input_matrix = DMatrix::zeros(U, 2);
+        let robot = &self.vehicle.robot;
+        input_matrix[(0, 0)] = 1.0 / robot.wheel_radius;
+        input_matrix[(0, 1)] = 1.0 / robot.wheel_radius;
+        input_matrix[(1, 0)] = -robot.wheel_separation / 2.0 / robot.wheel_radius;
+        input_matrix[(1, 1)] = robot.wheel_separation / 2.0 / robot.wheel_radius;
+        let derivative = self.state_derivative(state, torque);
+        let layout = &self.layout;
+        let mut xi_dot = vec![
+            derivative[X_N],
+            derivative[Y_N],
+            derivative[2],
+            derivative[THETA_Q],
+        ];
+        for i in 1..layout.trailers {
+            xi_dot.push(derivative[layout.theta_trailer(i)]);
+        }
+        Terms {
+            mass_matrix: DMatrix::from_iterator(U, U, t.mass.iter().copied()),
+            bias: DVector::from_iterator(U, t.bias.iter().copied()),
+            input_matrix,
+            swivel_mass_matrix: DMatrix::from_iterator(U, U, t.swivel_mass.iter().copied()),
+            swivel_bias: DVector::from_iterator(U, t.swivel_bias.iter().copied()),
+            friction: DVector::from_iterator(U, t.friction.iter().copied()),
+            acceleration: DVector::from_iterator(U, acceleration.iter().copied()),
+            swivel_disturbance: DVector::from_iterator(U, disturbance.iter().copied()),
+            psi_dot: eval.psi_dot[..layout.casters].to_vec(),
+            xi_dot,
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Python bindings of ttmr (placeholder until the Python issue).
