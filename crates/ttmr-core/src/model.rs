@@ -490,3 +490,81 @@ impl Model {
         }
     }
 }
+
+impl Model {
+    /// v̇ for given terms and torques (crate-internal, for the simulation's τ̄_d).
+    pub(crate) fn acceleration_of<const U: usize>(
+        &self,
+        terms: &DynamicTerms<U>,
+        torque: &Vector2<f64>,
+    ) -> SVector<f64, U> {
+        self.acceleration(terms, torque)
+    }
+
+    /// Each trailer's yaw rate if its point n did not slip sideways (eq 4), at the speeds in
+    /// `state` (free trailers' own rates ignored).
+    pub fn no_slip_trailer_rates(&self, state: &crate::state::State) -> [f64; MAX_TRAILERS] {
+        let mut constrained = self.vehicle.clone();
+        for t in &mut constrained.trailers {
+            if !t.layout.constrains_lateral_slip_at_n() {
+                t.layout = crate::vehicle::Layout::FourCasters;
+            }
+        }
+        let layout = StateLayout::new(&constrained);
+        let mut shifted = crate::state::State::zeros();
+        // Same pose; speeds moved to the constrained layout's slots.
+        let own = &self.layout;
+        shifted.as_mut_slice()[..own.first_speed]
+            .copy_from_slice(&state.as_slice()[..own.first_speed]);
+        shifted[layout.v_q()] = state[own.v_q()];
+        shifted[layout.omega_q()] = state[own.omega_q()];
+        let speeds = Vector2::new(state[own.v_q()], state[own.omega_q()]);
+        let chain = chain_motion::<2, { crate::state::STATE_CAPACITY }>(
+            &constrained,
+            &layout,
+            &shifted,
+            &speeds,
+        );
+        let mut rates = [0.0; MAX_TRAILERS];
+        for (i, rate) in rates.iter_mut().enumerate().take(layout.trailers) {
+            *rate = chain.trailers[i].yaw_rate;
+        }
+        rates
+    }
+
+    /// Caster headings aligned with each kingpin's velocity at `state` (or with the trailer
+    /// heading, reversed if `backwards`, where the kingpin is at rest).
+    pub fn rolling_directions(
+        &self,
+        state: &crate::state::State,
+        backwards: bool,
+    ) -> [f64; MAX_CASTERS] {
+        let layout = &self.layout;
+        let mut speeds = SVector::<f64, 6>::zeros();
+        for k in 0..layout.speeds {
+            speeds[k] = state[layout.first_speed + k];
+        }
+        let chain = chain_motion::<6, { crate::state::STATE_CAPACITY }>(
+            &self.vehicle,
+            layout,
+            state,
+            &speeds,
+        );
+        let mut headings = [0.0; MAX_CASTERS];
+        for (j, site) in self.casters[..layout.casters].iter().enumerate() {
+            let frame = &chain.trailers[site.trailer];
+            let v = frame.point(site.kingpin_x, site.kingpin_y).velocity;
+            let theta = state[layout.theta_trailer(site.trailer)];
+            headings[j] = if v.norm() > 1e-9 {
+                // Continuous with the trailer heading.
+                let direction = v.y.atan2(v.x);
+                theta + crate::reference::wrap(direction - theta)
+            } else if backwards {
+                theta + std::f64::consts::PI
+            } else {
+                theta
+            };
+        }
+        headings
+    }
+}

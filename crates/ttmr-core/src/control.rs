@@ -1,0 +1,274 @@
+//! Controllers: open-loop torque and velocity schedules, Kanayama tracking of the robot or the
+//! trailer, command saturation, and the inner loops that turn (v_c, ω_c) into wheel torques.
+
+use nalgebra::{SVector, Vector2};
+
+use crate::kanayama::{kanayama, tracking_error, KanayamaGains, TrackingError};
+use crate::kinematics::robot_velocity_for_trailer;
+use crate::model::DynamicTerms;
+use crate::reference::ReferenceSample;
+use crate::scenario::{InnerLoop, Track};
+use crate::vehicle::Vehicle;
+
+/// Saturation of the velocity command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// |v_c| ≤ this, m/s.
+    pub max_speed: f64,
+    /// |ω_c| ≤ this, rad/s.
+    pub max_yaw_rate: f64,
+    /// |φ̇_c| ≤ this for each wheel, rad/s (both commands scaled together).
+    pub max_wheel_speed: f64,
+}
+
+impl Limits {
+    /// Clamps v and ω, then scales both so no wheel exceeds its speed limit (keeps the
+    /// curvature).
+    pub fn apply(
+        &self,
+        command: Vector2<f64>,
+        wheel_radius: f64,
+        wheel_separation: f64,
+    ) -> Vector2<f64> {
+        let mut c = Vector2::new(
+            command[0].clamp(-self.max_speed, self.max_speed),
+            command[1].clamp(-self.max_yaw_rate, self.max_yaw_rate),
+        );
+        let fastest = (c[0].abs() + c[1].abs() * wheel_separation / 2.0) / wheel_radius;
+        if fastest > self.max_wheel_speed {
+            c *= self.max_wheel_speed / fastest;
+        }
+        c
+    }
+}
+
+/// Inner-loop settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InnerSettings {
+    /// Which inner loop.
+    pub kind: InnerLoop,
+    /// Computed-torque bandwidth, 1/s.
+    pub bandwidth: f64,
+    /// Whether computed torque cancels τ̄_d too.
+    pub compensate_swivel: bool,
+    /// PI proportional gain, N·m·s/rad.
+    pub kp: f64,
+    /// PI integral gain, N·m/rad.
+    pub ki: f64,
+    /// |τ_i| ≤ this, N·m.
+    pub max_torque: f64,
+}
+
+/// A piecewise-constant schedule of 2-vectors: value i holds until `until[i]`, zero after.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    /// End times, s, increasing.
+    pub until: Vec<f64>,
+    /// Values.
+    pub values: Vec<Vector2<f64>>,
+}
+
+impl Schedule {
+    /// The value at t (zero past the end).
+    pub fn at(&self, t: f64) -> Vector2<f64> {
+        let i = self.until.partition_point(|&u| u <= t);
+        self.values.get(i).copied().unwrap_or_else(Vector2::zeros)
+    }
+
+    /// End of the last piece, s.
+    pub fn end(&self) -> f64 {
+        self.until.last().copied().unwrap_or(0.0)
+    }
+}
+
+/// What produces the velocity command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// Open-loop torques.
+    Torque(Schedule),
+    /// Open-loop velocities.
+    Velocity(Schedule),
+    /// Kanayama tracking.
+    Kanayama {
+        /// Gains.
+        gains: KanayamaGains,
+        /// Tracked body.
+        track: Track,
+    },
+}
+
+/// A controller: command source, saturation and inner loop, with its internal state (the PI
+/// integrators).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    /// Command source.
+    pub command: Command,
+    /// Saturation.
+    pub limits: Limits,
+    /// Inner loop.
+    pub inner: InnerSettings,
+    /// Control period, s.
+    pub period: f64,
+    /// PI integrator state ∫(φ̇_c − φ̇) dt per wheel, rad.
+    pub integral: Vector2<f64>,
+    /// Wheel radius and separation the controller believes in (may differ from the plant's).
+    pub model_wheel_radius: f64,
+    /// w_q as the controller knows it.
+    pub model_wheel_separation: f64,
+}
+
+/// What the controller decided at one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Decision {
+    /// Wheel torques [τ_left, τ_right], N·m (NaN for kinematic runs).
+    pub torque: Vector2<f64>,
+    /// Commanded (v_c, ω_c) (NaN for torque schedules).
+    pub velocity_command: Vector2<f64>,
+    /// Tracking error of the tracked body (NaN without a reference).
+    pub error: TrackingError,
+}
+
+/// Pose of the tracked body for Kanayama.
+#[derive(Debug, Clone, Copy)]
+pub struct TrackedPoses {
+    /// (x_q, y_q, θ_q).
+    pub robot: [f64; 3],
+    /// (x_n, y_n, θ_n) of the first trailer.
+    pub trailer: [f64; 3],
+}
+
+impl Controller {
+    /// The velocity command (v_c, ω_c) at time t, saturated, and the tracking error; `None` for
+    /// a torque schedule.
+    pub fn velocity_command(
+        &self,
+        t: f64,
+        reference: Option<&ReferenceSample>,
+        poses: &TrackedPoses,
+        vehicle: &Vehicle,
+    ) -> Option<(Vector2<f64>, TrackingError)> {
+        let nan_error = TrackingError {
+            x: f64::NAN,
+            y: f64::NAN,
+            theta: f64::NAN,
+        };
+        let raw = match &self.command {
+            Command::Torque(_) => return None,
+            Command::Velocity(schedule) => (schedule.at(t), nan_error),
+            Command::Kanayama { gains, track } => {
+                let reference = reference?;
+                match track {
+                    Track::Robot => {
+                        let [x, y, theta] = poses.robot;
+                        let error = tracking_error(x, y, theta, reference);
+                        (kanayama(gains, &error, reference), error)
+                    }
+                    Track::Trailer => {
+                        let [x, y, theta] = poses.trailer;
+                        let error = tracking_error(x, y, theta, reference);
+                        let trailer_command = kanayama(gains, &error, reference);
+                        let hitch_angle = poses.trailer[2] - poses.robot[2];
+                        let trailer = &vehicle.trailers[0];
+                        let command = robot_velocity_for_trailer(
+                            trailer_command,
+                            hitch_angle,
+                            vehicle.robot.hitch_offset,
+                            trailer.hitch_to_axle,
+                        );
+                        (command, error)
+                    }
+                }
+            }
+        };
+        Some((
+            self.limits
+                .apply(raw.0, self.model_wheel_radius, self.model_wheel_separation),
+            raw.1,
+        ))
+    }
+
+    /// Wheel torques that track `command` given the model terms at the current state
+    /// (`speeds` = current generalized speeds; U = number of speeds, only the first two are
+    /// actuated).
+    pub(crate) fn inner_loop<const U: usize>(
+        &mut self,
+        command: Vector2<f64>,
+        speeds: &SVector<f64, U>,
+        terms: &DynamicTerms<U>,
+    ) -> Vector2<f64> {
+        let rho = self.model_wheel_radius;
+        let half = self.model_wheel_separation / 2.0;
+        let torque = match self.inner.kind {
+            InnerLoop::Pi => {
+                let wheel =
+                    |v: f64, w: f64| Vector2::new((v - half * w) / rho, (v + half * w) / rho);
+                let error = wheel(command[0], command[1]) - wheel(speeds[0], speeds[1]);
+                let unclamped = error * self.inner.kp + self.integral * self.inner.ki;
+                // Anti-windup: integrate only while the torque is inside its limit.
+                for i in 0..2 {
+                    if unclamped[i].abs() < self.inner.max_torque || unclamped[i] * error[i] < 0.0 {
+                        self.integral[i] += error[i] * self.period;
+                    }
+                }
+                unclamped
+            }
+            InnerLoop::Ideal | InnerLoop::ComputedTorque => {
+                let (gain, swivel) = match self.inner.kind {
+                    InnerLoop::Ideal => (1.0 / self.period, true),
+                    _ => (self.inner.bandwidth, self.inner.compensate_swivel),
+                };
+                let desired = Vector2::new(
+                    gain * (command[0] - speeds[0]),
+                    gain * (command[1] - speeds[1]),
+                );
+                let force = computed_force(terms, &desired, swivel);
+                // B̄ τ = force: τ_L + τ_R = ρ F_v, (w/2)(τ_R − τ_L) = ρ F_ω.
+                Vector2::new(
+                    rho * (force[0] / 2.0 - force[1] / (2.0 * half)),
+                    rho * (force[0] / 2.0 + force[1] / (2.0 * half)),
+                )
+            }
+        };
+        torque.map(|t| t.clamp(-self.inner.max_torque, self.inner.max_torque))
+    }
+}
+
+/// Generalized force on (v_q, ω_q) that gives them the accelerations `desired` when the other
+/// speeds (free trailer yaw) move as the dynamics dictate: solve [I 0; M_ua M_uu] u̇ =
+/// [desired; f_u − b_u], then F_a = (M u̇)_a + b_a − f_a.
+fn computed_force<const U: usize>(
+    terms: &DynamicTerms<U>,
+    desired: &Vector2<f64>,
+    swivel: bool,
+) -> Vector2<f64> {
+    let (mass, bias) = if swivel {
+        (
+            terms.mass + terms.swivel_mass,
+            terms.bias + terms.swivel_bias,
+        )
+    } else {
+        (terms.mass, terms.bias)
+    };
+    let net = bias - terms.friction;
+    // Rows and columns of the actuated speeds replaced by identity keep the system SPD:
+    // [I 0; 0 M_uu] u̇ = [desired; −net_u − M_ua desired].
+    let mut system = mass;
+    let mut rhs = -net;
+    for row in 2..U {
+        rhs[row] -= mass[(row, 0)] * desired[0] + mass[(row, 1)] * desired[1];
+    }
+    for k in 0..2 {
+        for j in 0..U {
+            system[(k, j)] = 0.0;
+            system[(j, k)] = 0.0;
+        }
+        system[(k, k)] = 1.0;
+        rhs[k] = desired[k];
+    }
+    let acceleration = match system.cholesky() {
+        Some(c) => c.solve(&rhs),
+        None => SVector::<f64, U>::zeros(),
+    };
+    let force = mass * acceleration + net;
+    Vector2::new(force[0], force[1])
+}

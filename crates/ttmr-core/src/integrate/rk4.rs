@@ -1,0 +1,24 @@
+//! The classic 4-stage Runge–Kutta method (Hairer, Nørsett & Wanner, Solving ODEs I, sec. II.1).
+
+use nalgebra::SVector;
+
+/// Advances `y' = f(t, y)` by one classic RK4 step of size `h` from `(t, y)` and returns `y(t + h)`.
+///
+/// Fourth order, four evaluations of `f`, no error estimate and no allocation. `h` may be
+/// negative (integration backwards in time).
+pub fn rk4_step<const N: usize, F>(
+    f: &mut F,
+    t: f64,
+    y: &SVector<f64, N>,
+    h: f64,
+) -> SVector<f64, N>
+where
+    F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
+{
+    let half = 0.5 * h;
+    let k1 = f(t, y);
+    let k2 = f(t + half, &(y + k1 * half));
+    let k3 = f(t + half, &(y + k2 * half));
+    let k4 = f(t + h, &(y + k3 * h));
+    y + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+}
