@@ -7,8 +7,10 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Error {
     /// A physical parameter has an impossible value (field is the dotted TOML key).
-    #[error("{field} = {value}: {rule}")]
+    #[error("{}{field} = {value}: {rule}", location.as_ref().map(|l| format!("{l}: ")).unwrap_or_default())]
     InvalidParameter {
+        /// `file:line:column` of the key in the scenario text, when known.
+        location: Option<String>,
         /// Dotted TOML key, e.g. `vehicle.trailer.hitch_to_axle`.
         field: String,
         /// The offending value as written.
@@ -52,6 +54,7 @@ impl Error {
         rule: impl Into<String>,
     ) -> Self {
         Error::InvalidParameter {
+            location: None,
             field: field.into(),
             value: value.to_string(),
             rule: rule.into(),
@@ -72,6 +75,44 @@ impl Error {
             location: None,
             message: message.into(),
         }
+    }
+}
+
+impl Error {
+    /// Adds `source:line:column` to an error about a key of the scenario text `text` (read from
+    /// `source`), where the key can be found in the text.
+    pub fn locate(self, text: &str, source: &str) -> Self {
+        match self {
+            Error::InvalidParameter {
+                location: None,
+                field,
+                value,
+                rule,
+            } => {
+                let location =
+                    crate::scenario::locate_key(text, &field).map(|l| format!("{source}:{l}"));
+                Error::InvalidParameter {
+                    location: location.or_else(|| Some(source.to_string())),
+                    field,
+                    value,
+                    rule,
+                }
+            }
+            Error::Scenario { location, message } => Error::Scenario {
+                location: Some(match location {
+                    Some(l) => format!("{source}:{l}"),
+                    None => source.to_string(),
+                }),
+                message,
+            },
+            other => other,
+        }
+    }
+
+    /// Whether the error is about the input (scenario, parameters, state length) rather than a
+    /// failure during the simulation.
+    pub fn is_input_error(&self) -> bool {
+        !matches!(self, Error::Simulation { .. })
     }
 }
 

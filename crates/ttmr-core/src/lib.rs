@@ -3,6 +3,7 @@
 pub mod control;
 pub mod energy;
 pub mod error;
+pub mod footprint;
 pub mod integrate;
 pub mod kanayama;
 pub mod kinematics;

@@ -422,6 +422,27 @@ pub struct DisturbanceSpec {
     pub seed: u64,
 }
 
+/// Reads a scenario the way every front end does: parses `text` (read from `source`, used in
+/// error locations as `source:line:column`), names it `default_name` unless it has a name,
+/// loads what it references through `loader` (paths as written; the front end resolves them
+/// relative to the file) and builds the [`crate::Simulation`], every error located in the text.
+pub fn load(
+    text: &str,
+    source: &str,
+    default_name: &str,
+    loader: &dyn Fn(&str) -> std::io::Result<String>,
+) -> Result<(Scenario, crate::Simulation)> {
+    let mut scenario = Scenario::from_toml_str(text).map_err(|e| e.locate(text, source))?;
+    if scenario.name.is_none() {
+        scenario.name = Some(default_name.to_string());
+    }
+    scenario
+        .resolve(loader)
+        .map_err(|e| e.locate(text, source))?;
+    let simulation = crate::Simulation::new(&scenario).map_err(|e| e.locate(text, source))?;
+    Ok((scenario, simulation))
+}
+
 /// Byte offset → "line:column" (1-based).
 pub fn line_column(text: &str, offset: usize) -> String {
     let offset = offset.min(text.len());
