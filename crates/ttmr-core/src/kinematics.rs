@@ -192,11 +192,12 @@ pub fn poses(vehicle: &Vehicle, layout: &StateLayout, state: &[f64]) -> Poses {
     let mut full = State::zeros();
     let len = state.len().min(full.len());
     full.as_mut_slice()[..len].copy_from_slice(&state[..len]);
-    let chain = chain_motion::<2, { crate::state::STATE_CAPACITY }>(
+    // Positions only: the speeds are irrelevant (zero), sized for any number of free trailers.
+    let chain = chain_motion::<6, { crate::state::STATE_CAPACITY }>(
         vehicle,
         layout,
         &full,
-        &Vector2::zeros(),
+        &nalgebra::SVector::<f64, 6>::zeros(),
     );
     let robot = &chain.robot;
     let half_track = vehicle.robot.wheel_separation / 2.0;
@@ -264,4 +265,20 @@ pub fn poses(vehicle: &Vehicle, layout: &StateLayout, state: &[f64]) -> Poses {
 /// The single-trailer ξ = [x_n, y_n, θ_n, θ_q] of a state.
 pub fn xi(state: &[f64]) -> [f64; 4] {
     [state[X_N], state[Y_N], state[THETA_N], state[THETA_Q]]
+}
+
+/// Steady hitch angle Δθ_ss when q runs on a circle of radius R (left turn, R > 0) under eq (4):
+/// R sin Δθ + r_qp cos Δθ = −r_pn, so Δθ_ss = −atan2(r_qp, R) − asin(r_pn / √(R² + r_qp²)).
+/// A right turn is a negative R (the result is odd in R).
+pub fn steady_circle_hitch_angle(radius: f64, hitch_offset: f64, hitch_to_axle: f64) -> f64 {
+    let sign = radius.signum();
+    let r = radius.abs();
+    sign * (-(hitch_offset.atan2(r))
+        - (hitch_to_axle / (r * r + hitch_offset * hitch_offset).sqrt()).asin())
+}
+
+/// Radius of the circle that the trailer point n runs on when the point it hangs from runs on a
+/// circle of radius R: √(R² + r_qp² − r_pn²) (apply trailer by trailer along a chain).
+pub fn steady_circle_radius_of_n(radius: f64, hitch_offset: f64, hitch_to_axle: f64) -> f64 {
+    (radius * radius + hitch_offset * hitch_offset - hitch_to_axle * hitch_to_axle).sqrt()
 }

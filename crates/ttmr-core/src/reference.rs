@@ -114,10 +114,15 @@ impl Path {
     /// Pose and curvature at arc length s (wrapping for closed paths, extending the last heading
     /// straight past the end of an open path). Headings are continuous across laps.
     pub fn at(&self, s: f64) -> (f64, f64, f64, f64) {
-        let (mut s_local, mut laps) = (s.max(0.0), 0.0);
+        let (mut s_local, mut laps) = (s, 0.0);
         if self.closed && self.total.is_finite() && self.total > 0.0 {
             laps = (s_local / self.total).floor();
             s_local -= laps * self.total;
+        }
+        if s_local < 0.0 {
+            // Before the start of an open path: straight back along the first heading.
+            let (x, y, h, _) = self.segments[0].at(0.0);
+            return (x + s_local * h.cos(), y + s_local * h.sin(), h, 0.0);
         }
         if s_local >= self.total {
             let last = self.segments[self.segments.len() - 1];
@@ -133,12 +138,7 @@ impl Path {
             Err(i) => i.saturating_sub(1),
         };
         let (x, y, h, k) = self.segments[index].at(s_local - self.starts[index]);
-        let lap_turn = if laps > 0.0 {
-            laps * self.lap_heading_change()
-        } else {
-            0.0
-        };
-        (x, y, h + lap_turn, k)
+        (x, y, h + laps * self.lap_heading_change(), k)
     }
 
     fn lap_heading_change(&self) -> f64 {
@@ -164,9 +164,12 @@ pub struct SpeedProfile {
 }
 
 impl SpeedProfile {
-    /// Distance travelled and speed at time t.
+    /// Distance travelled and speed at time t (before t = 0: at cruise speed, for path-error
+    /// look-ups behind the start).
     fn at(&self, t: f64) -> (f64, f64) {
-        let t = t.max(0.0);
+        if t < 0.0 {
+            return (self.speed * t, self.speed);
+        }
         if self.accel > 0.0 {
             let ramp = self.speed / self.accel;
             if t < ramp {

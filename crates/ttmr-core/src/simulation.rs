@@ -1202,18 +1202,19 @@ fn path_errors(
     }
     const SPACING: f64 = 0.05;
     const WINDOW: f64 = 10.0;
-    let count = ((t_reached + WINDOW) / SPACING).ceil() as usize + 1;
+    // Sampled from WINDOW before the start (bodies behind the tracked one start there).
+    let count = ((t_reached + 2.0 * WINDOW) / SPACING).ceil() as usize + 1;
     let path: Vec<(f64, f64)> = (0..count)
         .map(|i| {
-            let s = reference.sample(i as f64 * SPACING);
+            let s = reference.sample(i as f64 * SPACING - WINDOW);
             (s.x, s.y)
         })
         .collect();
     let mut sum_sq = 0.0;
     let mut max: f64 = 0.0;
     for k in 0..xs.len() {
-        let lo = (((ts[k] - WINDOW) / SPACING).floor().max(0.0)) as usize;
-        let hi = ((((ts[k] + WINDOW) / SPACING).ceil()) as usize).min(path.len() - 1);
+        let lo = ((ts[k] / SPACING).floor().max(0.0)) as usize;
+        let hi = ((((ts[k] + 2.0 * WINDOW) / SPACING).ceil()) as usize).min(path.len() - 1);
         let mut best = f64::INFINITY;
         for i in lo..hi.max(lo + 1).min(path.len()) {
             let a = path[i];
