@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Every test of ttmr: Rust (lints, unit and integration tests, examples) and Python (a fresh
+# virtual environment with the wheel built from this checkout). This is the README's test
+# command; .ci/run calls it. Needs: cargo, python3 (3.9+) with pip; everything else it installs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets --release -- -D warnings
+echo "== cargo test"
+cargo test --workspace --release
+if [ -d crates/ttmr-core/examples ]; then
+  for example in crates/ttmr-core/examples/*.rs; do
+    name=$(basename "$example" .rs)
+    echo "== example $name"
+    cargo run --release -q -p ttmr-core --example "$name" > /dev/null
+  done
+fi
+if [ -f tools/test-python.sh ]; then
+  echo "== python"
+  bash tools/test-python.sh
+fi
+echo "== all tests passed"
