@@ -12,6 +12,7 @@ pub mod reference;
 pub mod scenario;
 pub mod simulation;
 pub mod state;
+pub mod stepper;
 pub mod vehicle;
 
 pub(crate) mod chain;

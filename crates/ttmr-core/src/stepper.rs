@@ -1,0 +1,1 @@
+//! Embedding API for planners (being written).
