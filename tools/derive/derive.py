@@ -403,11 +403,12 @@ def kinetic_energy_xi_bar(layout):
     return T
 
 
-def lagrange_reduced(layout):
+def lagrange_reduced(layout, dT_sign=-1):
     """Paper eqs (14)-(20): Mbar = S_bar^T M S_bar, nbar v = S_bar^T (M S_bar_dot v + c(S_bar v)).
 
     c(xi_bar, xi_bar_dot) = Mdot xi_bar_dot - dT/dxi_bar, so that the Lagrange equations read
-    M xi_bar_ddot + c = B tau - L^T lambda.
+    M xi_bar_ddot + c = B tau - L^T lambda.  (dT_sign=+1 evaluates the sign printed in eq 16,
+    used only by paper_vs_derived.py.)
     """
     T = kinetic_energy_xi_bar(layout)
     xbd = sp.Matrix(XI_BAR_DOT)
@@ -416,7 +417,7 @@ def lagrange_reduced(layout):
     Mdot = sp.zeros(6, 6)
     for k, qk in enumerate(XI_BAR):
         Mdot += M.diff(qk) * XI_BAR_DOT[k]
-    c = Mdot * xbd - sp.Matrix([sp.diff(T, qk) for qk in XI_BAR])
+    c = Mdot * xbd + dT_sign * sp.Matrix([sp.diff(T, qk) for qk in XI_BAR])
     Sb = S_bar()
     sv = Sb * sp.Matrix(V)
     subs_rates = dict(zip(XI_BAR_DOT, sv))
@@ -530,11 +531,8 @@ def trig_normal_form(expr):
 
 
 def simplify_relative(expr, layout):
-    """Closed form in Delta, beta_i (canonical trig normal form, then trigsimp)."""
-    nf = trig_normal_form(to_relative(expr, layout))
-    if sp.count_ops(nf) < 120:
-        nf = sp.trigsimp(nf)
-    return nf
+    """Closed form in Delta, beta_i (canonical trig normal form)."""
+    return trig_normal_form(to_relative(expr, layout))
 
 
 def is_zero(expr):
@@ -673,40 +671,39 @@ def derive_paper(layout, verify=True):
     kane = kane_reduced(mv, rv, V, XI, list(xdot))
     model.kane = kane
     chk = model.checks
-    chk.append(("Mbar Lagrange == Kane", all(is_zero(to_relative(e, layout))
-                                             for e in (lag["Mbar"] - kane["Mbar"]))))
-    chk.append(("nbar v Lagrange == Kane", all(is_zero(to_relative(e, layout))
-                                               for e in (lag["nbar_v"] - kane["bias"]))))
-    chk.append(("T(xi_bar_dot = S_bar v) == T from Kane bodies", is_zero(to_relative(T_v - kane["T"], layout))))
-    chk.append(("T == v^T Mbar v / 2", is_zero(to_relative(
-        T_v - (sp.Matrix(V).T * lag["Mbar"] * sp.Matrix(V))[0] / 2, layout))))
-    Md = mbar_dot(lag["Mbar"], xdot)
-    vv = sp.Matrix(V)
-    skew = (vv.T * Md * vv)[0] - 2 * (vv.T * lag["nbar_v"])[0]
-    chk.append(("v^T (dMbar/dt - 2 nbar) v == 0", is_zero(to_relative(skew, layout))))
-    # the bias must vanish for v = 0 and be quadratic in v
-    chk.append(("nbar v is a quadratic form in v", all(
-        sp.expand(e.subs({v_q: 2 * v_q, om_q: 2 * om_q}) - 4 * e) == 0 for e in lag["nbar_v"])))
-    # closed forms
     f = closed_forms(layout)
-    ok = True
-    for (i, j), key in {(0, 0): "M11", (0, 1): "M12", (1, 0): "M12", (1, 1): "M22"}.items():
-        ok &= is_zero(to_relative(lag["Mbar"][i, j], layout) - expand_closed(f[key], layout, f))
-        ok &= is_zero(to_relative(lag["Mbar"][i, j], layout) - expand_closed(f[key + "_paper"], layout, f))
-    chk.append(("Mbar == closed form (both groupings)", ok))
-    ok = True
-    for i in range(2):
-        ok &= is_zero(to_relative(lag["nbar_v"][i], layout) - expand_closed(f[f"bias{i + 1}"], layout, f))
-        for grp in ("", "_paper"):
-            row = f[f"n{i + 1}1{grp}"] * v_q + f[f"n{i + 1}2{grp}"] * om_q
-            ok &= is_zero(to_relative(lag["nbar_v"][i], layout) - expand_closed(row, layout, f))
-    chk.append(("nbar v == closed form (vector and both matrix groupings)", ok))
-    nmat = sp.Matrix([[f["n11"], f["n12"]], [f["n21"], f["n22"]]])
-    nmat = nmat.applyfunc(lambda e: expand_closed(e, layout, f))
-    Md_rel = Md.applyfunc(lambda e: to_relative(e, layout))
-    K = Md_rel - 2 * nmat
-    chk.append(("dMbar/dt - 2 nbar (matrix form) is skew-symmetric",
-                all(is_zero(e) for e in (K + K.T))))
+    vv = sp.Matrix(V)
+    # closed forms, expanded to the parameters, in relative angles (Delta, beta_i)
+    M_cf = sp.Matrix([[f["M11"], f["M12"]], [f["M12"], f["M22"]]]).applyfunc(lambda e: expand_closed(e, layout, f))
+    b_cf = sp.Matrix([f["bias1"], f["bias2"]]).applyfunc(lambda e: expand_closed(e, layout, f))
+    # 1. the raw derivations (Lagrange projection and Kane) against the closed forms
+    for name, Mraw, braw in (("Lagrange", lag["Mbar"], lag["nbar_v"]), ("Kane", kane["Mbar"], kane["bias"])):
+        ok = all(is_zero(to_relative(Mraw[i, j], layout) - M_cf[i, j]) for i, j in ((0, 0), (0, 1), (1, 1)))
+        ok &= sp.expand(Mraw[0, 1] - Mraw[1, 0]) == 0
+        chk.append((f"Mbar ({name}) == closed form", ok))
+        chk.append((f"nbar v ({name}) == closed form",
+                    all(is_zero(to_relative(braw[i], layout) - b_cf[i]) for i in range(2))))
+    # 2. kinetic energy
+    chk.append(("T(xi_bar_dot = S_bar v) == T of the Kane body velocities", is_zero(to_relative(T_v - kane["T"], layout))))
+    chk.append(("T == v^T Mbar v / 2", is_zero(to_relative(T_v, layout) - (vv.T * M_cf * vv)[0] / 2)))
+    # 3. paper grouping == trailer/robot grouping
+    ok = all(is_zero(expand_closed(f[key + "_paper"], layout, f) - expand_closed(f[key], layout, f))
+             for key in ("M11", "M12", "M22", "n11", "n12", "n21", "n22"))
+    chk.append(("paper grouping (m_T, I_tr, I_B, e_1, e_2) == trailer/robot grouping", ok))
+    ok = all(is_zero(expand_closed(f[f"n{i + 1}1"] * v_q + f[f"n{i + 1}2"] * om_q, layout, f) - b_cf[i])
+             for i in range(2))
+    chk.append(("nbar (matrix form) v == nbar v", ok))
+    # 4. skew symmetry, dMbar/dt = dMbar/dxi . S v with Mbar(theta_n - theta_q)
+    M_abs = M_cf.xreplace({DELTA: th_n - th_q})
+    Md = mbar_dot(M_abs, xdot).applyfunc(lambda e: to_relative(e, layout))
+    skew = (vv.T * Md * vv)[0] - 2 * (vv.T * b_cf)[0]
+    chk.append(("v^T (dMbar/dt - 2 nbar) v == 0", is_zero(skew)))
+    nmat = sp.Matrix([[f["n11"], f["n12"]], [f["n21"], f["n22"]]]).applyfunc(lambda e: expand_closed(e, layout, f))
+    K = Md - 2 * nmat
+    chk.append(("dMbar/dt - 2 nbar (matrix form) is skew-symmetric", all(is_zero(e) for e in (K + K.T))))
+    chk.append(("nbar v is a quadratic form in v", all(
+        sp.expand(e.xreplace({v_q: 2 * v_q, om_q: 2 * om_q}) - 4 * e) == 0 for e in lag["nbar_v"])))
+    # 5. casters and kinematics
     chk.append(("psi_dot == closed form", all(
         is_zero(to_relative(psid[i], layout) - f["psi_dot"][i]) for i in range(f["k"]))))
     # tau_d is checked with the swivel rates kept as symbols (they are checked just above)
@@ -732,7 +729,10 @@ def make_evaluator(param_symbols, layout, speeds, outputs):
     args = list(param_symbols.values()) + state_symbols(layout, speeds)
     names, shapes, flat = [], [], []
     for name, val in outputs.items():
-        if isinstance(val, sp.MatrixBase):
+        if isinstance(val, sp.MatrixBase) and val.shape[1] == 1:
+            shapes.append((val.shape[0],))          # column vector -> flat list
+            flat.extend(list(val))
+        elif isinstance(val, sp.MatrixBase):
             shapes.append(val.shape)
             flat.extend(list(val))
         elif isinstance(val, (list, tuple)):
@@ -1037,7 +1037,11 @@ def closed_forms_markdown(models):
         for sym in (m_T, I_tr, I_B, e_1, e_2):
             L.append(f"{txt(sym)} = {txt(defs[sym])}")
         L.append("```")
-        L.append("(m_T = m_B + 2 m_h + m_t, I_tr = (m_B + 2 m_h) R^2 + I_t, e_1 = (m_B + 2 m_h) R + e_t.)\n")
+        L.append("(m_T = m_B + 2 m_h + m_t, I_tr = (m_B + 2 m_h) R^2 + I_t, e_1 = (m_B + 2 m_h) R + e_t.)")
+        if layout == "fixed-casters":
+            L.append("With the paper's implicit COM r_ncm = l/2: m_n r_ncm^2 = m_n l^2/4 (the '1/4 m_n' of (29)) and")
+            L.append("e_t = l (m_n/2 + 2 m_cw), e_1 = (m_B + 2 m_h) R + l m_n/2 + 2 l m_cw.")
+        L.append("")
         L.append("### Mass matrix\n")
         L.append("```")
         for key in ("M11", "M12", "M22"):
@@ -1077,7 +1081,7 @@ def closed_forms_markdown(models):
         L.append("```\n")
         L.append("Per caster: tau_d_i = (m_cw d_cw / R) Psidot_i^2 [ (R c + b_i s) cos(beta_i) - a_i s sin(beta_i),")
         L.append("r ((b_i c - R s) cos(beta_i) - a_i c sin(beta_i)) ].\n")
-        L.append("### SymPy's own simplification of Mbar (canonical trig normal form + trigsimp of the raw Lagrange result)\n")
+        L.append("### SymPy's own simplification of Mbar (canonical trig normal form of the raw Lagrange result)\n")
         L.append("```")
         m = models[layout]
         for (i, j) in ((0, 0), (0, 1), (1, 1)):
@@ -1107,6 +1111,7 @@ def main(argv):
     quiet = "--quiet" in argv
     t0 = time.time()
     check_S()
+    print("[kinematics] eq (4) == solution of the constraints (q_dot = v_q e_q, no lateral slip at n): OK")
     models = {}
     all_ok = True
     for layout in LAYOUTS:

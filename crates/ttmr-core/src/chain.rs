@@ -9,6 +9,7 @@
 use nalgebra::{RowSVector, SMatrix, SVector, Vector2};
 
 use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
+use crate::trig::sin_cos;
 use crate::vehicle::{Vehicle, MAX_TRAILERS};
 
 /// Kinematics of one point: Jacobian, velocity and velocity-product acceleration (world frame).
@@ -92,6 +93,95 @@ fn unit_row<const U: usize>(i: usize) -> RowSVector<f64, U> {
     row
 }
 
+/// The robot frame (origin q) at heading θ_q for speeds u: q̇ = v_q e_q, θ̇_q = ω_q.
+#[inline(always)]
+pub(crate) fn robot_frame<const U: usize>(
+    q_position: Vector2<f64>,
+    heading_sin_cos: (f64, f64),
+    speeds: &SVector<f64, U>,
+) -> FrameMotion<U> {
+    let (v_q, omega_q) = (speeds[0], speeds[1]);
+    let (s_q, c_q) = heading_sin_cos;
+    let heading = Vector2::new(c_q, s_q);
+    let normal = Vector2::new(-s_q, c_q);
+    let mut jacobian = SMatrix::<f64, 2, U>::zeros();
+    jacobian.set_column(0, &heading);
+    FrameMotion {
+        origin: PointMotion {
+            jacobian,
+            velocity: heading * v_q,
+            bias_acceleration: normal * (v_q * omega_q),
+        },
+        position: q_position,
+        heading,
+        normal,
+        yaw_rate: omega_q,
+        yaw_jacobian: unit_row(1),
+        yaw_bias_acceleration: 0.0,
+    }
+}
+
+/// The frame of a trailer (origin n) hanging `hitch_back` behind the origin of `previous`, with
+/// hitch-to-axle distance r_pn, heading θ_n, and yaw rate either from no lateral slip at n
+/// (eq 4: θ̇_n = (v_p · e⊥)/r_pn) or the generalized speed `free_column`.
+#[inline(always)]
+pub(crate) fn trailer_frame<const U: usize>(
+    previous: &FrameMotion<U>,
+    hitch_back: f64,
+    hitch_to_axle: f64,
+    heading_sin_cos: (f64, f64),
+    free_column: Option<usize>,
+    speeds: &SVector<f64, U>,
+) -> FrameMotion<U> {
+    let hitch = previous.point(-hitch_back, 0.0);
+    let hitch_position = previous.position - previous.heading * hitch_back;
+    let (s, c) = heading_sin_cos;
+    let e = Vector2::new(c, s);
+    let e_perp = Vector2::new(-s, c);
+    let r_pn = hitch_to_axle;
+    let (yaw_rate, yaw_jacobian, yaw_bias_acceleration) = match free_column {
+        None => {
+            let rate = hitch.velocity.dot(&e_perp) / r_pn;
+            (
+                rate,
+                e_perp.transpose() * hitch.jacobian / r_pn,
+                (hitch.bias_acceleration.dot(&e_perp) - rate * hitch.velocity.dot(&e)) / r_pn,
+            )
+        }
+        Some(column) => (speeds[column], unit_row(column), 0.0),
+    };
+    FrameMotion {
+        origin: PointMotion {
+            jacobian: hitch.jacobian - e_perp * yaw_jacobian * r_pn,
+            velocity: hitch.velocity - e_perp * (yaw_rate * r_pn),
+            bias_acceleration: hitch.bias_acceleration - e_perp * (yaw_bias_acceleration * r_pn)
+                + e * (yaw_rate * yaw_rate * r_pn),
+        },
+        position: hitch_position - e * r_pn,
+        heading: e,
+        normal: e_perp,
+        yaw_rate,
+        yaw_jacobian,
+        yaw_bias_acceleration,
+    }
+}
+
+/// World position of q rebuilt from x_n of the first trailer: q = n + r_pn e_n + r_qp e_q.
+#[inline(always)]
+pub(crate) fn robot_position<const N: usize>(
+    vehicle: &Vehicle,
+    state: &SVector<f64, N>,
+    first_heading: (f64, f64),
+    robot_heading: (f64, f64),
+) -> Vector2<f64> {
+    let r_pn = vehicle.trailers[0].hitch_to_axle;
+    let r_qp = vehicle.robot.hitch_offset;
+    Vector2::new(
+        state[X_N] + r_pn * first_heading.1 + r_qp * robot_heading.1,
+        state[Y_N] + r_pn * first_heading.0 + r_qp * robot_heading.0,
+    )
+}
+
 /// Propagates positions, velocities, Jacobians and bias accelerations from the robot down the
 /// chain, for generalized speeds `speeds` (eq 4 generalized to chains and free trailers).
 pub(crate) fn chain_motion<const U: usize, const N: usize>(
@@ -100,74 +190,29 @@ pub(crate) fn chain_motion<const U: usize, const N: usize>(
     state: &SVector<f64, N>,
     speeds: &SVector<f64, U>,
 ) -> ChainMotion<U> {
-    let (v_q, omega_q) = (speeds[0], speeds[1]);
-    let (s_q, c_q) = state[THETA_Q].sin_cos();
-    let heading_q = Vector2::new(c_q, s_q);
-    let normal_q = Vector2::new(-s_q, c_q);
-
+    let robot_heading = sin_cos(state[THETA_Q]);
+    let first_heading = sin_cos(state[layout.theta_trailer(0)]);
+    let q = robot_position(vehicle, state, first_heading, robot_heading);
+    let robot = robot_frame(q, robot_heading, speeds);
     let mut trailers = [FrameMotion::zero(); MAX_TRAILERS];
-    // Headings first, so the robot position can be rebuilt from x_n (q = n + r_pn e_n + r_qp e_q).
-    for (i, frame) in trailers.iter_mut().enumerate().take(layout.trailers) {
-        let (s, c) = state[layout.theta_trailer(i)].sin_cos();
-        frame.heading = Vector2::new(c, s);
-        frame.normal = Vector2::new(-s, c);
-    }
-    let n_first = Vector2::new(state[X_N], state[Y_N]);
-    let first = &vehicle.trailers[0];
-    let q_position = n_first
-        + trailers[0].heading * first.hitch_to_axle
-        + heading_q * vehicle.robot.hitch_offset;
-
-    let mut robot_jacobian = SMatrix::<f64, 2, U>::zeros();
-    robot_jacobian.set_column(0, &heading_q);
-    let robot = FrameMotion {
-        origin: PointMotion {
-            jacobian: robot_jacobian,
-            velocity: heading_q * v_q,
-            bias_acceleration: normal_q * (v_q * omega_q),
-        },
-        position: q_position,
-        heading: heading_q,
-        normal: normal_q,
-        yaw_rate: omega_q,
-        yaw_jacobian: unit_row(1),
-        yaw_bias_acceleration: 0.0,
-    };
-
     let mut previous = robot;
     let mut hitch_back = vehicle.robot.hitch_offset;
-    for i in 0..layout.trailers {
-        let trailer = &vehicle.trailers[i];
-        let hitch = previous.point(-hitch_back, 0.0);
-        let hitch_position = previous.position - previous.heading * hitch_back;
-        let frame = &mut trailers[i];
-        let (e, e_perp) = (frame.heading, frame.normal);
-        let r_pn = trailer.hitch_to_axle;
-        match layout.free_yaw_column(i) {
-            None => {
-                // No lateral slip at n: θ̇_n = (v_p · e⊥)/r_pn (eq 4, row 3).
-                frame.yaw_rate = hitch.velocity.dot(&e_perp) / r_pn;
-                frame.yaw_jacobian = e_perp.transpose() * hitch.jacobian / r_pn;
-                frame.yaw_bias_acceleration = (hitch.bias_acceleration.dot(&e_perp)
-                    - frame.yaw_rate * hitch.velocity.dot(&e))
-                    / r_pn;
-            }
-            Some(column) => {
-                frame.yaw_rate = speeds[column];
-                frame.yaw_jacobian = unit_row(column);
-                frame.yaw_bias_acceleration = 0.0;
-            }
-        }
-        let omega = frame.yaw_rate;
-        frame.origin = PointMotion {
-            jacobian: hitch.jacobian - e_perp * frame.yaw_jacobian * r_pn,
-            velocity: hitch.velocity - e_perp * (omega * r_pn),
-            bias_acceleration: hitch.bias_acceleration
-                - e_perp * (frame.yaw_bias_acceleration * r_pn)
-                + e * (omega * omega * r_pn),
+    for (i, trailer) in vehicle.trailers.iter().enumerate().take(layout.trailers) {
+        let heading = if i == 0 {
+            first_heading
+        } else {
+            sin_cos(state[layout.theta_trailer(i)])
         };
-        frame.position = hitch_position - e * r_pn;
-        previous = *frame;
+        let frame = trailer_frame(
+            &previous,
+            hitch_back,
+            trailer.hitch_to_axle,
+            heading,
+            layout.free_yaw_column(i),
+            speeds,
+        );
+        trailers[i] = frame;
+        previous = frame;
         if let Some(next) = vehicle.trailers.get(i + 1) {
             hitch_back = next.hitch_offset;
         }

@@ -16,9 +16,12 @@
 use nalgebra::{DMatrix, DVector, RowSVector, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::chain::{chain_motion, ChainMotion, PointMotion};
+use crate::chain::{
+    chain_motion, robot_frame, robot_position, trailer_frame, FrameMotion, PointMotion,
+};
 use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
-use crate::vehicle::{Vehicle, MAX_TRAILERS};
+use crate::trig::sin_cos;
+use crate::vehicle::{Trailer, Vehicle, MAX_TRAILERS};
 use crate::{Error, Result};
 
 /// Which dynamics to integrate.
@@ -145,9 +148,17 @@ impl<const U: usize> DynamicTerms<U> {
 
 /// Everything computed from one state: kinematics and (unless kinematic) dynamics.
 pub(crate) struct Evaluation<const U: usize> {
+    /// Generalized speeds used (the state's, or the prescribed ones for kinematic runs).
     pub speeds: SVector<f64, U>,
-    pub chain: ChainMotion<U>,
+    /// World position of q.
+    pub robot_position: Vector2<f64>,
+    /// Velocity (ẋ_n, ẏ_n) of the first trailer's n.
+    pub trailer_velocity: Vector2<f64>,
+    /// θ̇_n of each trailer.
+    pub yaw_rates: [f64; MAX_TRAILERS],
+    /// Ψ̇ of each caster.
     pub psi_dot: [f64; MAX_CASTERS],
+    /// M̄, n̄v, ΔM, Δn and friction.
     pub terms: DynamicTerms<U>,
 }
 
@@ -248,14 +259,23 @@ impl Model {
         input: &Vector2<f64>,
     ) -> SVector<f64, N> {
         let eval = self.evaluate::<U, N>(state, input);
+        self.derivative_of(&eval, input)
+    }
+
+    /// The state derivative from an evaluation at the same state and input.
+    #[inline]
+    pub(crate) fn derivative_of<const U: usize, const N: usize>(
+        &self,
+        eval: &Evaluation<U>,
+        input: &Vector2<f64>,
+    ) -> SVector<f64, N> {
         let mut derivative = SVector::<f64, N>::zeros();
         let layout = &self.layout;
-        let chain = &eval.chain;
-        derivative[X_N] = chain.trailers[0].origin.velocity.x;
-        derivative[Y_N] = chain.trailers[0].origin.velocity.y;
+        derivative[X_N] = eval.trailer_velocity.x;
+        derivative[Y_N] = eval.trailer_velocity.y;
         derivative[THETA_Q] = eval.speeds[1];
         for i in 0..layout.trailers {
-            derivative[layout.theta_trailer(i)] = chain.trailers[i].yaw_rate;
+            derivative[layout.theta_trailer(i)] = eval.yaw_rates[i];
         }
         derivative.as_mut_slice()[layout.first_psi..layout.first_psi + layout.casters]
             .copy_from_slice(&eval.psi_dot[..layout.casters]);
@@ -291,7 +311,8 @@ impl Model {
         }
     }
 
-    /// Kinematics of the whole chain and, unless kinematic, every dynamic term.
+    /// Kinematics of the whole chain and, unless kinematic, every dynamic term, in one pass
+    /// down the chain (each sin/cos once).
     pub(crate) fn evaluate<const U: usize, const N: usize>(
         &self,
         state: &SVector<f64, N>,
@@ -305,32 +326,94 @@ impl Model {
         } else {
             speeds.copy_from_slice(&state.as_slice()[layout.first_speed..layout.first_speed + U]);
         }
-        let chain = chain_motion::<U, N>(&self.vehicle, layout, state, &speeds);
-        let mut psi_dot = [0.0; MAX_CASTERS];
-        let mut terms = DynamicTerms::zero();
         let dynamic = self.dynamics != Dynamics::Kinematic;
+        let robot_heading = sin_cos(state[THETA_Q]);
+        let first_heading = sin_cos(state[layout.theta_trailer(0)]);
+        let robot_position = robot_position(&self.vehicle, state, first_heading, robot_heading);
+        let robot = robot_frame(robot_position, robot_heading, &speeds);
+        let mut terms = DynamicTerms::zero();
         if dynamic {
-            self.add_robot_and_trailer_bodies(&chain, &speeds, &mut terms);
+            self.add_robot_bodies(&robot, &speeds, &mut terms);
         }
-        let exact_casters = self.dynamics == Dynamics::Exact && self.swivel_disturbance;
-        for (j, site) in self.casters[..layout.casters].iter().enumerate() {
-            let frame = &chain.trailers[site.trailer];
-            let kingpin = frame.point(site.kingpin_x, site.kingpin_y);
-            let (sin_psi, cos_psi) = state[layout.first_psi + j].sin_cos();
-            let heading = Vector2::new(cos_psi, sin_psi);
-            let normal = Vector2::new(-sin_psi, cos_psi);
-            // No lateral slip of the wheel centre c = k − d e_Ψ: Ψ̇ = (v_k · e_Ψ⊥)/d (eqs 11–13).
-            let rolling_speed = kingpin.velocity.dot(&heading);
-            let swivel_rate = kingpin.velocity.dot(&normal) / site.trail;
-            psi_dot[j] = swivel_rate;
-            if !dynamic {
-                continue;
+        let mut yaw_rates = [0.0; MAX_TRAILERS];
+        let mut psi_dot = [0.0; MAX_CASTERS];
+        let mut trailer_velocity = Vector2::zeros();
+        let mut previous = robot;
+        let mut hitch_back = self.vehicle.robot.hitch_offset;
+        let mut caster_index = 0;
+        for (i, trailer) in self.vehicle.trailers.iter().enumerate() {
+            let heading = if i == 0 {
+                first_heading
+            } else {
+                sin_cos(state[layout.theta_trailer(i)])
+            };
+            let frame = trailer_frame(
+                &previous,
+                hitch_back,
+                trailer.hitch_to_axle,
+                heading,
+                layout.free_yaw_column(i),
+                &speeds,
+            );
+            yaw_rates[i] = frame.yaw_rate;
+            if i == 0 {
+                trailer_velocity = frame.origin.velocity;
             }
-            terms.add_point_mass(site.mass, &kingpin);
-            let along = kingpin.jacobian.transpose() * heading; // g = J_kᵀ e_Ψ
-            let across = kingpin.jacobian.transpose() * normal; // h = J_kᵀ e_Ψ⊥
-            let centripetal = site.trail * swivel_rate * swivel_rate; // d Ψ̇²
-            if exact_casters {
+            if dynamic {
+                self.add_trailer_bodies(trailer, &frame, &mut terms);
+            }
+            let count = trailer.layout.caster_count();
+            for j in caster_index..caster_index + count {
+                psi_dot[j] = self.add_caster(
+                    &self.casters[j],
+                    &frame,
+                    sin_cos(state[layout.first_psi + j]),
+                    dynamic,
+                    &mut terms,
+                );
+            }
+            caster_index += count;
+            previous = frame;
+            if let Some(next) = self.vehicle.trailers.get(i + 1) {
+                hitch_back = next.hitch_offset;
+            }
+        }
+        Evaluation {
+            speeds,
+            robot_position,
+            trailer_velocity,
+            yaw_rates,
+            psi_dot,
+            terms,
+        }
+    }
+
+    /// Swivel rate of one caster (eqs 11–13) and, if `dynamic`, its contributions to the terms.
+    #[inline(always)]
+    fn add_caster<const U: usize>(
+        &self,
+        site: &CasterSite,
+        frame: &FrameMotion<U>,
+        psi_sin_cos: (f64, f64),
+        dynamic: bool,
+        terms: &mut DynamicTerms<U>,
+    ) -> f64 {
+        let kingpin = frame.point(site.kingpin_x, site.kingpin_y);
+        let (sin_psi, cos_psi) = psi_sin_cos;
+        let heading = Vector2::new(cos_psi, sin_psi);
+        let normal = Vector2::new(-sin_psi, cos_psi);
+        // No lateral slip of the wheel centre c = k − d e_Ψ: Ψ̇ = (v_k · e_Ψ⊥)/d (eqs 11–13).
+        let rolling_speed = kingpin.velocity.dot(&heading);
+        let swivel_rate = kingpin.velocity.dot(&normal) / site.trail;
+        if !dynamic {
+            return swivel_rate;
+        }
+        terms.add_point_mass(site.mass, &kingpin);
+        let along = kingpin.jacobian.transpose() * heading; // g = J_kᵀ e_Ψ
+        let across = kingpin.jacobian.transpose() * normal; // h = J_kᵀ e_Ψ⊥
+        let centripetal = site.trail * swivel_rate * swivel_rate; // d Ψ̇²
+        if self.swivel_disturbance {
+            if self.dynamics == Dynamics::Exact {
                 let along_acceleration = kingpin.bias_acceleration.dot(&heading) + centripetal;
                 let across_acceleration = kingpin.bias_acceleration.dot(&normal);
                 // Wheel centre moves along e_Ψ only: mass and spin inertia act along g, the yaw
@@ -342,38 +425,34 @@ impl Model {
                     + across
                         * ((site.yaw_mass - site.mass) * across_acceleration
                             - site.yaw_mass * swivel_rate * rolling_speed);
-            } else if self.swivel_disturbance && self.dynamics == Dynamics::Paper {
+            } else {
                 // Paper: m_cw c̈ = m_cw (k̈ + d Ψ̇² e_Ψ − d Ψ̈ e_Ψ⊥) with Ψ̈ neglected (eqs 21–23).
                 terms.swivel_bias += along * (site.mass * centripetal);
             }
-            // Rolling resistance along the wheel heading, at the contact (velocity s e_Ψ).
+        }
+        // Rolling resistance along the wheel heading, at the contact (velocity s e_Ψ).
+        if site.rolling_resistance > 0.0 || site.rolling_resistance_coulomb > 0.0 {
             let resistance = site.rolling_resistance * rolling_speed
                 + site.rolling_resistance_coulomb
                     * (rolling_speed / COULOMB_SMOOTHING_SPEED).tanh();
             terms.friction -= along * resistance;
-            // Kingpin friction on the swivel rate relative to the trailer.
-            if site.swivel_friction > 0.0 {
-                let relative_rate = swivel_rate - frame.yaw_rate;
-                let relative_row = across.transpose() / site.trail - frame.yaw_jacobian;
-                terms.friction -= relative_row.transpose() * (site.swivel_friction * relative_rate);
-            }
         }
-        Evaluation {
-            speeds,
-            chain,
-            psi_dot,
-            terms,
+        // Kingpin friction on the swivel rate relative to the trailer.
+        if site.swivel_friction > 0.0 {
+            let relative_rate = swivel_rate - frame.yaw_rate;
+            let relative_row = across.transpose() / site.trail - frame.yaw_jacobian;
+            terms.friction -= relative_row.transpose() * (site.swivel_friction * relative_rate);
         }
+        swivel_rate
     }
 
-    fn add_robot_and_trailer_bodies<const U: usize>(
+    fn add_robot_bodies<const U: usize>(
         &self,
-        chain: &ChainMotion<U>,
+        frame: &FrameMotion<U>,
         speeds: &SVector<f64, U>,
         terms: &mut DynamicTerms<U>,
     ) {
         let robot = &self.vehicle.robot;
-        let frame = &chain.robot;
         let half_track = robot.wheel_separation / 2.0;
         terms.add_point_mass(robot.body_mass, &frame.point(robot.com_offset, 0.0));
         terms.add_point_mass(robot.wheel_mass, &frame.point(0.0, half_track));
@@ -394,33 +473,38 @@ impl Model {
                 terms.friction -= row.transpose() * (robot.wheel_friction * spin_rate);
             }
         }
-        for (i, trailer) in self.vehicle.trailers.iter().enumerate() {
-            let frame = &chain.trailers[i];
-            terms.add_point_mass(trailer.body_mass, &frame.point(trailer.com_offset, 0.0));
-            let mut yaw_inertia = trailer.body_inertia;
-            if trailer.layout.has_fixed_wheels() {
-                let half_width = trailer.width / 2.0;
-                yaw_inertia += 2.0 * trailer.fixed_wheel_yaw_inertia;
-                for side in [1.0, -1.0] {
-                    let wheel = frame.point(0.0, side * half_width);
-                    terms.add_point_mass(trailer.fixed_wheel_mass, &wheel);
-                    if self.dynamics == Dynamics::Exact {
-                        // Spin rate (v_w · e_n)/ρ_w; its derivative with u̇ = 0.
-                        let radius = trailer.fixed_wheel_radius;
-                        let row = frame.heading.transpose() * wheel.jacobian / radius;
-                        let bias = (wheel.bias_acceleration.dot(&frame.heading)
-                            + frame.yaw_rate * wheel.velocity.dot(&frame.normal))
-                            / radius;
-                        terms.add_rotor(trailer.fixed_wheel_spin_inertia, &row, bias);
-                    }
+    }
+
+    fn add_trailer_bodies<const U: usize>(
+        &self,
+        trailer: &Trailer,
+        frame: &FrameMotion<U>,
+        terms: &mut DynamicTerms<U>,
+    ) {
+        terms.add_point_mass(trailer.body_mass, &frame.point(trailer.com_offset, 0.0));
+        let mut yaw_inertia = trailer.body_inertia;
+        if trailer.layout.has_fixed_wheels() {
+            let half_width = trailer.width / 2.0;
+            yaw_inertia += 2.0 * trailer.fixed_wheel_yaw_inertia;
+            for side in [1.0, -1.0] {
+                let wheel = frame.point(0.0, side * half_width);
+                terms.add_point_mass(trailer.fixed_wheel_mass, &wheel);
+                if self.dynamics == Dynamics::Exact {
+                    // Spin rate (v_w · e_n)/ρ_w; its derivative with u̇ = 0.
+                    let radius = trailer.fixed_wheel_radius;
+                    let row = frame.heading.transpose() * wheel.jacobian / radius;
+                    let bias = (wheel.bias_acceleration.dot(&frame.heading)
+                        + frame.yaw_rate * wheel.velocity.dot(&frame.normal))
+                        / radius;
+                    terms.add_rotor(trailer.fixed_wheel_spin_inertia, &row, bias);
                 }
             }
-            terms.add_rotor(
-                yaw_inertia,
-                &frame.yaw_jacobian,
-                frame.yaw_bias_acceleration,
-            );
         }
+        terms.add_rotor(
+            yaw_inertia,
+            &frame.yaw_jacobian,
+            frame.yaw_bias_acceleration,
+        );
     }
 
     /// Checks a state's length against the layout.

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{Command, Controller, InnerSettings, Limits, Schedule, TrackedPoses};
 use crate::energy::kinetic_energy;
-use crate::integrate::{rk4_step, Dopri5, Dopri5Settings};
+use crate::integrate::{rk4_step_from, Dopri5, Dopri5Settings};
 use crate::kanayama::{KanayamaGains, TrackingError};
 use crate::model::{Dynamics, Model};
 use crate::reference::{Reference, ReferenceRow, SpeedProfile};
@@ -687,6 +687,11 @@ impl Simulation {
         self.reference.as_ref()
     }
 
+    /// The controller as built from `[control]` (for the embedding stepper).
+    pub(crate) fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
     /// Runs to the end (or an event).
     pub fn run(&self) -> Result<Record> {
         self.run_with_progress(&mut |_| {})
@@ -797,8 +802,8 @@ impl Simulation {
             let reference = self.reference.as_ref().map(|r| r.sample(t));
             let poses = TrackedPoses {
                 robot: [
-                    plant_eval.chain.robot.position.x,
-                    plant_eval.chain.robot.position.y,
+                    plant_eval.robot_position.x,
+                    plant_eval.robot_position.y,
                     y[THETA_Q],
                 ],
                 trailer: [y[X_N], y[Y_N], y[layout.theta_trailer(0)]],
@@ -861,7 +866,7 @@ impl Simulation {
                     &mut data,
                     t,
                     &y,
-                    &plant_eval.chain.robot.position,
+                    &plant_eval.robot_position,
                     &torque,
                     &tau_d,
                     reference.as_ref(),
@@ -882,7 +887,14 @@ impl Simulation {
             let mut event: Option<(f64, State)> = None;
             match &mut dopri {
                 None => {
-                    let y_next = rk4_step(&mut rhs, t, &y, t_next - t);
+                    // The observation at the tick start is the first stage (same state; its
+                    // terms do not depend on the input).
+                    let k1 = if kinematic {
+                        rhs(t, &y)
+                    } else {
+                        self.plant.derivative_of(&plant_eval, &input)
+                    };
+                    let y_next = rk4_step_from(&mut rhs, t, &y, &k1, t_next - t);
                     evaluations += 4;
                     if let Some(g_t) = self.crossing(&y, &y_next, &layout) {
                         let t_event = t + g_t * (t_next - t);
@@ -938,7 +950,7 @@ impl Simulation {
                     &mut data,
                     t,
                     &y,
-                    &eval.chain.robot.position,
+                    &eval.robot_position,
                     &torque,
                     &tau_d,
                     reference.as_ref(),

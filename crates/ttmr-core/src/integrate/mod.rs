@@ -36,7 +36,7 @@ pub mod dopri5;
 pub mod rk4;
 
 pub use dopri5::{Dopri5, Dopri5Settings};
-pub use rk4::rk4_step;
+pub use rk4::{rk4_step, rk4_step_from};
 
 /// Counters of one integration (since the last [`Dopri5::reset`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -15,8 +15,24 @@ pub fn rk4_step<const N: usize, F>(
 where
     F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
 {
-    let half = 0.5 * h;
     let k1 = f(t, y);
+    rk4_step_from(f, t, y, &k1, h)
+}
+
+/// [`rk4_step`] with the first stage k1 = f(t, y) already known (e.g. computed together with
+/// the controller's observation at the start of the step): three evaluations of `f`.
+pub fn rk4_step_from<const N: usize, F>(
+    f: &mut F,
+    t: f64,
+    y: &SVector<f64, N>,
+    k1: &SVector<f64, N>,
+    h: f64,
+) -> SVector<f64, N>
+where
+    F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
+{
+    let half = 0.5 * h;
+    let k1 = *k1;
     let k2 = f(t + half, &(y + k1 * half));
     let k3 = f(t + half, &(y + k2 * half));
     let k4 = f(t + h, &(y + k3 * h));

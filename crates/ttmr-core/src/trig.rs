@@ -1,0 +1,90 @@
+//! A fast `sin_cos` for the hot path: Cody–Waite reduction by π/2 in three parts and the
+//! FreeBSD msun kernels (k_sin.c, k_cos.c; |error| < 1 ulp on [−π/4, π/4]). Within ~1 ulp of
+//! `f64::sin_cos` for |x| < 2¹⁹·π/2 (the continuous angles of a simulation stay far below);
+//! larger or non-finite arguments fall back to the standard library.
+
+/// π/2 split in three parts of 33 bits each (FreeBSD e_rem_pio2.c).
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
+const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-1;
+/// Largest |x| reduced here (k < 2¹⁹ keeps k·PIO2_i exact).
+const REDUCTION_LIMIT: f64 = 823_549.6;
+
+const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+
+const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+#[inline(always)]
+fn kernel_sin(x: f64) -> f64 {
+    let z = x * x;
+    let v = z * x;
+    let r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    x + v * (S1 + z * r)
+}
+
+#[inline(always)]
+fn kernel_cos(x: f64) -> f64 {
+    let z = x * x;
+    let w = z * z;
+    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let one_minus = 1.0 - hz;
+    one_minus + (((1.0 - one_minus) - hz) + z * r)
+}
+
+/// (sin x, cos x), like [`f64::sin_cos`] but faster in the simulation's range.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if !(x.abs() < REDUCTION_LIMIT) {
+        return x.sin_cos();
+    }
+    if x.abs() <= std::f64::consts::FRAC_PI_4 {
+        return (kernel_sin(x), kernel_cos(x));
+    }
+    let k = (x * TWO_OVER_PI).round();
+    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let (s, c) = (kernel_sin(r), kernel_cos(r));
+    match (k as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_the_standard_library_to_about_one_ulp() {
+        let mut worst: f64 = 0.0;
+        let mut seed: u64 = 1;
+        for i in 0..2_000_000 {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            let scale = [1.0, 10.0, 1e3, 1e5][i % 4];
+            let x = (2.0 * u - 1.0) * scale;
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst <= 3.0 * f64::EPSILON, "max error {worst:e}");
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        assert!(sin_cos(f64::NAN).0.is_nan());
+        assert_eq!(sin_cos(1e12), 1e12_f64.sin_cos());
+    }
+}
