@@ -1,4 +1,219 @@
-//! The `ttmr` command line.
-fn main() {
-    println!("ttmr {}", env!("CARGO_PKG_VERSION"));
+//! The `ttmr` command line: a thin shell over ttmr-core that reads TOML scenarios, runs them and
+//! writes trajectory.csv, summary.json and SVG figures (see docs/scenario.md).
+
+mod error;
+mod output;
+mod plot;
+mod progress;
+mod report;
+mod resolve;
+mod svg;
+mod template;
+
+use std::io::{self, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::builder::PossibleValuesParser;
+use clap::{Parser, Subcommand};
+use ttmr_core::{Scenario, Simulation, Vehicle};
+
+use crate::error::CliError;
+use crate::output::{write_atomic, SUMMARY_FILE};
+use crate::progress::Progress;
+
+/// Simulate a differential-drive robot towing off-axle trailers on fixed and caster wheels.
+#[derive(Parser)]
+#[command(name = "ttmr", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario; write trajectory.csv, summary.json and SVG plots; print a summary.
+    Run {
+        /// Scenario TOML file, or `-` to read it from standard input.
+        scenario: PathBuf,
+        /// Output folder [default: out/<scenario name>/].
+        #[arg(long, short, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Validate a scenario and print it with its defaults filled in.
+    Check {
+        /// Scenario TOML file, or `-` to read it from standard input.
+        scenario: PathBuf,
+    },
+    /// Print a commented template scenario.
+    New {
+        /// Vehicle preset of the template.
+        #[arg(long, default_value = Vehicle::PRESETS[0],
+              value_parser = PossibleValuesParser::new(Vehicle::PRESETS))]
+        preset: String,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { scenario, out } => run(&scenario, out.as_deref()),
+        Command::Check { scenario } => check(&scenario),
+        Command::New { preset } => template::template(&preset)
+            .map_err(CliError::from)
+            .and_then(|text| print(&text)),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => error.report(),
+    }
+}
+
+/// A scenario read from a file (or stdin) and built into a simulation.
+struct Loaded {
+    scenario: Scenario,
+    simulation: Simulation,
+    /// The file as named in messages.
+    source: String,
+}
+
+/// Reads and builds a scenario: `path` names it in error locations, its stem is the default
+/// name and files it references resolve against its folder (stdin: `stdin`, the current folder).
+fn load(path: &Path) -> Result<Loaded, CliError> {
+    let from_stdin = path.as_os_str() == "-";
+    let source = if from_stdin {
+        "<stdin>".to_string()
+    } else {
+        path.display().to_string()
+    };
+    let read_error = |source_name: &str| {
+        let path = source_name.to_string();
+        move |source| CliError::Read { path, source }
+    };
+    let text = if from_stdin {
+        let mut text = String::new();
+        io::stdin()
+            .read_to_string(&mut text)
+            .map_err(read_error(&source))?;
+        text
+    } else {
+        std::fs::read_to_string(path).map_err(read_error(&source))?
+    };
+    let default_name = if from_stdin {
+        "stdin".to_string()
+    } else {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scenario".into())
+    };
+    let base = if from_stdin {
+        PathBuf::new()
+    } else {
+        path.parent().map(Path::to_path_buf).unwrap_or_default()
+    };
+    let loader = |file: &str| std::fs::read_to_string(base.join(file));
+    let (scenario, simulation) = ttmr_core::scenario::load(&text, &source, &default_name, &loader)
+        .map_err(|e| CliError::in_scenario(e, &text, &source))?;
+    Ok(Loaded {
+        scenario,
+        simulation,
+        source,
+    })
+}
+
+/// `ttmr run`.
+fn run(path: &Path, out: Option<&Path>) -> Result<(), CliError> {
+    let Loaded {
+        scenario,
+        simulation,
+        ..
+    } = load(path)?;
+    let name = scenario.name.clone().unwrap_or_else(|| "scenario".into());
+    let dir = match out {
+        Some(dir) => dir.to_path_buf(),
+        None => Path::new("out").join(folder_name(&name)),
+    };
+    output::prepare_dir(&dir)?;
+
+    let mut progress = Progress::new(simulation.t_end());
+    let record = simulation.run_with_progress(&mut |t| progress.update(t));
+    progress.finish();
+    let record = record?;
+
+    output::remove_stale_summary(&dir)?;
+    write_atomic(&dir.join("trajectory.csv"), |w| {
+        output::write_csv(&record, w)
+    })?;
+    for (file, svg) in plot::figures(&record, simulation.model()) {
+        write_atomic(&dir.join(file), |w| w.write_all(svg.as_bytes()))?;
+    }
+    write_atomic(&dir.join(SUMMARY_FILE), |w| {
+        output::write_summary(&record.summary, w)
+    })?;
+
+    print(&format!(
+        "{}results in {}\n",
+        report::table(&record.summary),
+        dir.display()
+    ))
+}
+
+/// `ttmr check`.
+fn check(path: &Path) -> Result<(), CliError> {
+    let loaded = load(path)?;
+    let resolved = resolve::resolved(&loaded.scenario, &loaded.simulation)?;
+    let text = resolved.to_toml_string()?;
+    print(&format!(
+        "# {} resolved by `ttmr check` (ttmr {}). Keys left out take the defaults listed in\n\
+         # docs/scenario.md.\n{text}",
+        loaded.source,
+        env!("CARGO_PKG_VERSION")
+    ))
+}
+
+/// A scenario name made safe as one folder name: anything but letters, digits, `-`, `_` and `.`
+/// becomes `_`, so a name cannot point outside `out/`.
+fn folder_name(name: &str) -> String {
+    let safe: String = name
+        .chars()
+        .map(|c| {
+            if c.is_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if safe.chars().all(|c| c == '.') {
+        "scenario".into()
+    } else {
+        safe
+    }
+}
+
+fn print(text: &str) -> Result<(), CliError> {
+    let mut stdout = io::stdout().lock();
+    stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+        .map_err(CliError::Stdout)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folder_names_stay_inside_out() {
+        assert_eq!(folder_name("paper-circle"), "paper-circle");
+        assert_eq!(folder_name("../etc/x y"), ".._etc_x_y");
+        assert_eq!(folder_name(".."), "scenario");
+        assert_eq!(folder_name(""), "scenario");
+    }
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
 }

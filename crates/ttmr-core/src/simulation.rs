@@ -494,13 +494,17 @@ fn build_controller(
                 "must be ≥ 0 N·m/rad",
                 |v| v >= 0.0,
             )?,
-            max_torque: number(
-                "control.max_torque",
-                spec.max_torque,
-                30.0,
-                "must be > 0 N·m",
-                positive,
-            )?,
+            // Open-loop torques are applied as written unless a limit is given.
+            max_torque: match (spec.kind, spec.max_torque) {
+                (ControlKind::TorqueSchedule, None) => f64::INFINITY,
+                _ => number(
+                    "control.max_torque",
+                    spec.max_torque,
+                    30.0,
+                    "must be > 0 N·m",
+                    positive,
+                )?,
+            },
         },
         period: dt,
         integral: Vector2::zeros(),
@@ -816,7 +820,10 @@ impl Simulation {
                 theta: f64::NAN,
             };
             let commanded_torque = match &controller.command {
-                Command::Torque(schedule) => schedule.at(t),
+                Command::Torque(schedule) => {
+                    let limit = controller.inner.max_torque;
+                    schedule.at(t).map(|tau| tau.clamp(-limit, limit))
+                }
                 _ => {
                     let (command, e) = controller
                         .velocity_command(t, reference.as_ref(), &poses, self.plant.vehicle())
@@ -896,9 +903,10 @@ impl Simulation {
                     };
                     let y_next = rk4_step_from(&mut rhs, t, &y, &k1, t_next - t);
                     evaluations += 4;
-                    if let Some(g_t) = self.crossing(&y, &y_next, &layout) {
-                        let t_event = t + g_t * (t_next - t);
-                        event = Some((t_event, y_next));
+                    if let Some(fraction) = self.crossing(&y, &y_next, &layout) {
+                        // Linear interpolation within the step: the state at the located time.
+                        let t_event = t + fraction * (t_next - t);
+                        event = Some((t_event, y + (y_next - y) * fraction));
                     }
                     y = y_next;
                 }

@@ -3,11 +3,13 @@
 //! `f64::sin_cos` for |x| < 2¹⁹·π/2 (the continuous angles of a simulation stay far below);
 //! larger or non-finite arguments fall back to the standard library.
 
+// The constants are FreeBSD's, digit for digit, so they can be checked against the source.
+#![allow(clippy::excessive_precision)]
+
 /// π/2 split in three parts of 33 bits each (FreeBSD e_rem_pio2.c).
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
 const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
-const TWO_OVER_PI: f64 = 6.366_197_723_675_813_824_33e-1;
 /// Largest |x| reduced here (k < 2¹⁹ keeps k·PIO2_i exact).
 const REDUCTION_LIMIT: f64 = 823_549.6;
 
@@ -52,7 +54,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() <= std::f64::consts::FRAC_PI_4 {
         return (kernel_sin(x), kernel_cos(x));
     }
-    let k = (x * TWO_OVER_PI).round();
+    let k = (x * std::f64::consts::FRAC_2_PI).round();
     let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
     let (s, c) = (kernel_sin(r), kernel_cos(r));
     match (k as i64) & 3 {

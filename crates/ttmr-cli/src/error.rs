@@ -1,0 +1,148 @@
+//! The one place where failures become a message on stderr and an exit status.
+//!
+//! Exit status: 0 success, 2 bad input (any input error of ttmr-core, an unreadable scenario
+//! or reference file, an output folder that cannot be written; clap's usage errors also exit 2),
+//! 1 simulation failure ([`ttmr_core::Error::Simulation`]). A jackknife is an event of a
+//! successful run, not an error.
+
+use std::fmt;
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Exit status of a run whose input was wrong.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit status of a run whose simulation failed (non-finite state, step-size underflow).
+pub const EXIT_SIMULATION_FAILED: u8 = 1;
+
+/// Everything that can stop a `ttmr` command.
+#[derive(Debug)]
+pub enum CliError {
+    /// An error of ttmr-core: its Display already names the location, key, value and rule.
+    Core {
+        /// The error.
+        error: ttmr_core::Error,
+        /// The scenario line the error points at, when it has a `file:line:column` location.
+        excerpt: Option<String>,
+    },
+    /// A file given on the command line (or standard input) could not be read.
+    Read {
+        /// The path as given (`<stdin>` for standard input).
+        path: String,
+        /// Why.
+        source: io::Error,
+    },
+    /// An output file or folder could not be written.
+    Write {
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        source: io::Error,
+    },
+    /// Standard output could not be written (a closed pipe is not reported).
+    Stdout(io::Error),
+}
+
+impl From<ttmr_core::Error> for CliError {
+    fn from(error: ttmr_core::Error) -> Self {
+        CliError::Core {
+            error,
+            excerpt: None,
+        }
+    }
+}
+
+impl CliError {
+    /// An error about the scenario `text` read from `source`, with the line it points at quoted
+    /// under the message (the toml parser's own messages do not always repeat the key).
+    pub fn in_scenario(error: ttmr_core::Error, text: &str, source: &str) -> Self {
+        let location = match &error {
+            ttmr_core::Error::InvalidParameter { location, .. }
+            | ttmr_core::Error::Scenario { location, .. } => location.as_deref(),
+            _ => None,
+        };
+        let excerpt = location.and_then(|l| excerpt(text, source, l));
+        CliError::Core { error, excerpt }
+    }
+}
+
+/// `  3 | radius = "big"` and a caret under the column, for a location `source:3:10`.
+fn excerpt(text: &str, source: &str, location: &str) -> Option<String> {
+    let rest = location.strip_prefix(source)?.strip_prefix(':')?;
+    let (line, column) = rest.split_once(':')?;
+    let (line, column): (usize, usize) = (line.parse().ok()?, column.parse().ok()?);
+    let content = text.lines().nth(line.checked_sub(1)?)?;
+    let number = line.to_string();
+    let pad = " ".repeat(number.len());
+    let caret = " ".repeat(column.saturating_sub(1).min(content.chars().count()));
+    Some(format!("{number} | {content}\n{pad} | {caret}^"))
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Core { error, excerpt } => {
+                write!(f, "{error}")?;
+                match excerpt {
+                    Some(excerpt) => write!(f, "\n{excerpt}"),
+                    None => Ok(()),
+                }
+            }
+            CliError::Read { path, source } => write!(f, "cannot read {path}: {source}"),
+            CliError::Write { path, source } => {
+                write!(f, "cannot write {}: {source}", path.display())
+            }
+            CliError::Stdout(source) => write!(f, "cannot write to standard output: {source}"),
+        }
+    }
+}
+
+impl CliError {
+    /// The exit status for this error.
+    pub fn exit_status(&self) -> u8 {
+        match self {
+            CliError::Core { error, .. } if !error.is_input_error() => EXIT_SIMULATION_FAILED,
+            _ => EXIT_BAD_INPUT,
+        }
+    }
+
+    /// Prints `error: <message>` to stderr and returns the exit status. A reader that closed
+    /// our standard output early (`ttmr new | head`) is not an error.
+    pub fn report(&self) -> ExitCode {
+        if let CliError::Stdout(e) = self {
+            if e.kind() == io::ErrorKind::BrokenPipe {
+                return ExitCode::SUCCESS;
+            }
+        }
+        // If stderr itself is gone there is nobody left to tell.
+        let _ = writeln!(io::stderr(), "error: {self}");
+        ExitCode::from(self.exit_status())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn located_errors_quote_their_line() {
+        let text = "[reference]\ntype = \"circle\"\nradius = \"big\"\n";
+        let error = ttmr_core::Error::Scenario {
+            location: Some("x.toml:3:10".into()),
+            message: "invalid type: string \"big\", expected f64".into(),
+        };
+        let message = CliError::in_scenario(error, text, "x.toml").to_string();
+        assert!(
+            message.ends_with("3 | radius = \"big\"\n  |          ^"),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn simulation_failures_exit_1_and_input_errors_2() {
+        let failed: CliError = ttmr_core::Error::simulation(1.0, "non-finite state").into();
+        assert_eq!(failed.exit_status(), EXIT_SIMULATION_FAILED);
+        let bad: CliError = ttmr_core::Error::invalid("a.b", 0, "must be > 0").into();
+        assert_eq!(bad.exit_status(), EXIT_BAD_INPUT);
+    }
+}
