@@ -13,6 +13,7 @@ pub mod scenario;
 pub mod simulation;
 pub mod state;
 pub mod stepper;
+pub mod sweep;
 pub mod trig;
 pub mod vehicle;
 

@@ -48,7 +48,7 @@ fn kernel_cos(x: f64) -> f64 {
 /// (sin x, cos x), like [`f64::sin_cos`] but faster in the simulation's range.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() < REDUCTION_LIMIT) {
+    if x.is_nan() || x.abs() >= REDUCTION_LIMIT {
         return x.sin_cos();
     }
     if x.abs() <= std::f64::consts::FRAC_PI_4 {

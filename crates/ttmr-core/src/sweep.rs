@@ -1,0 +1,558 @@
+//! Parameter sweeps and Monte-Carlo studies (docs/sweep.md): a base scenario, grid axes
+//! (`linspace`, `values`) combined as a product, random axes (`uniform`, `normal`, `lognormal`)
+//! drawn `samples` times per grid point. Run i always gets the same parameters and the same random
+//! stream, whatever the thread count or machine: every draw is a counter-based hash of
+//! (seed, i, axis, draw).
+
+use serde::{Deserialize, Serialize};
+
+use crate::scenario::{line_column, Scenario};
+use crate::simulation::{Simulation, Summary};
+use crate::{Error, Result};
+
+/// One `[[vary]]` entry as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VarySpec {
+    /// Dotted scenario key, e.g. `vehicle.trailer.caster.trail`.
+    pub key: String,
+    /// Random: uniform on [low, high].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uniform: Option<[f64; 2]>,
+    /// Random: normal [mean, standard deviation].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<[f64; 2]>,
+    /// Random: lognormal [μ, σ] of the logarithm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lognormal: Option<[f64; 2]>,
+    /// Grid axis: explicit values (numbers, strings or booleans).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub values: Option<Vec<toml::Value>>,
+    /// Grid axis: [first, last, count] evenly spaced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linspace: Option<(f64, f64, usize)>,
+}
+
+/// A sweep file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// Path of the base scenario, relative to the sweep file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<String>,
+    /// Inline base scenario (instead of `base`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<toml::Table>,
+    /// Random draws per grid point (default 1).
+    #[serde(default = "one")]
+    pub samples: usize,
+    /// Seed of every random draw.
+    #[serde(default)]
+    pub seed: u64,
+    /// The varied keys.
+    #[serde(default)]
+    pub vary: Vec<VarySpec>,
+}
+
+fn one() -> usize {
+    1
+}
+
+/// How one axis produces its values.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Distribution {
+    /// Uniform on [low, high].
+    Uniform(f64, f64),
+    /// Normal (mean, sd).
+    Normal(f64, f64),
+    /// exp(Normal(μ, σ)).
+    LogNormal(f64, f64),
+    /// Grid of explicit values.
+    Values(Vec<toml::Value>),
+}
+
+/// A ready sweep: the base scenario as a TOML table and the axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    base: toml::Table,
+    base_name: String,
+    keys: Vec<String>,
+    axes: Vec<Distribution>,
+    samples: usize,
+    seed: u64,
+    grid_sizes: Vec<usize>,
+}
+
+/// The outcome of one run: its index, its parameters, its metrics or its error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRow {
+    /// Run index i.
+    pub run: usize,
+    /// Value of each varied key, in `Sweep::keys` order.
+    pub parameters: Vec<toml::Value>,
+    /// Summary of a successful run.
+    pub summary: Option<Summary>,
+    /// Why the run failed (bad sampled parameter, simulation failure).
+    pub error: Option<String>,
+}
+
+/// Names of the metric columns of a sweep table, in order (wall time is left out so tables are
+/// reproducible).
+pub const METRICS: [&str; 16] = [
+    "t_reached",
+    "rms_tracking_error",
+    "max_tracking_error",
+    "robot_path_error_rms",
+    "robot_path_error_max",
+    "trailer_path_error_rms",
+    "trailer_path_error_max",
+    "max_abs_hitch_angle",
+    "max_abs_tau_d_1",
+    "max_abs_tau_d_2",
+    "peak_abs_torque_1",
+    "peak_abs_torque_2",
+    "energy_supplied",
+    "final_kinetic_energy",
+    "jackknife_t",
+    "ticks",
+];
+
+impl RunRow {
+    /// The metric values in [`METRICS`] order (None where the metric does not apply or the run
+    /// failed).
+    pub fn metrics(&self) -> [Option<f64>; METRICS.len()] {
+        let Some(s) = &self.summary else {
+            return [None; METRICS.len()];
+        };
+        let jackknife = s.events.iter().find(|e| e.kind == "jackknife").map(|e| e.t);
+        [
+            Some(s.t_reached),
+            s.rms_tracking_error,
+            s.max_tracking_error,
+            s.robot_path_error_rms,
+            s.robot_path_error_max,
+            s.trailer_path_error_rms,
+            s.trailer_path_error_max,
+            Some(s.max_abs_hitch_angle),
+            Some(s.max_abs_tau_d[0]),
+            Some(s.max_abs_tau_d[1]),
+            s.peak_abs_torque.map(|p| p[0]),
+            s.peak_abs_torque.map(|p| p[1]),
+            s.energy_supplied,
+            Some(s.final_kinetic_energy),
+            jackknife,
+            Some(s.ticks as f64),
+        ]
+    }
+}
+
+/// SplitMix64 finaliser: the counter-based generator of every draw.
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Uniform in (0, 1) from (seed, run, axis, draw).
+fn uniform(seed: u64, run: usize, axis: usize, draw: u64) -> f64 {
+    let mut h = mix(seed ^ 0x9E37_79B9_7F4A_7C15);
+    h = mix(h ^ run as u64);
+    h = mix(h ^ ((axis as u64) << 32 | draw));
+    ((h >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+}
+
+fn standard_normal(seed: u64, run: usize, axis: usize) -> f64 {
+    let (u1, u2) = (uniform(seed, run, axis, 0), uniform(seed, run, axis, 1));
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Sets a dotted key (`a.b.c`, `a.list[2].c`) in a TOML table, creating tables on the way.
+pub fn set_dotted(
+    table: &mut toml::Table,
+    dotted: &str,
+    value: toml::Value,
+) -> std::result::Result<(), String> {
+    let parts: Vec<&str> = dotted.split('.').collect();
+    let mut current = table;
+    for (i, part) in parts.iter().enumerate() {
+        let last = i + 1 == parts.len();
+        let (name, index) = match part.find('[') {
+            Some(open) if part.ends_with(']') => {
+                let index = part[open + 1..part.len() - 1]
+                    .parse::<usize>()
+                    .map_err(|_| format!("{dotted}: {part:?} is not name[index]"))?;
+                (&part[..open], Some(index))
+            }
+            _ => (*part, None),
+        };
+        if name.is_empty() {
+            return Err(format!("{dotted}: empty key part"));
+        }
+        match index {
+            None if last => {
+                current.insert(name.to_string(), value);
+                return Ok(());
+            }
+            None => {
+                let entry = current
+                    .entry(name.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                current = entry
+                    .as_table_mut()
+                    .ok_or_else(|| format!("{dotted}: {name} is not a table"))?;
+            }
+            Some(index) => {
+                let list = current
+                    .get_mut(name)
+                    .and_then(|v| v.as_array_mut())
+                    .ok_or_else(|| {
+                        format!("{dotted}: {name} is not an array in the base scenario")
+                    })?;
+                let len = list.len();
+                let item = list
+                    .get_mut(index)
+                    .ok_or_else(|| format!("{dotted}: index {index} out of range (len {len})"))?;
+                if last {
+                    *item = value;
+                    return Ok(());
+                }
+                current = item
+                    .as_table_mut()
+                    .ok_or_else(|| format!("{dotted}: {name}[{index}] is not a table"))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Sweep {
+    /// Reads a sweep file (`source` names it in errors); `loader` reads the base scenario (and
+    /// anything it references) by the path written in the file, relative to the sweep file. Every
+    /// key is checked against the scenario schema before any run starts.
+    pub fn from_toml_str(
+        text: &str,
+        source: &str,
+        loader: &dyn Fn(&str) -> std::io::Result<String>,
+    ) -> Result<Self> {
+        let spec: SweepSpec = toml::from_str(text).map_err(|e| Error::Scenario {
+            location: Some(match e.span() {
+                Some(span) => format!("{source}:{}", line_column(text, span.start)),
+                None => source.to_string(),
+            }),
+            message: e.message().trim_end().to_string(),
+        })?;
+        let located = |message: String| Error::Scenario {
+            location: Some(source.to_string()),
+            message,
+        };
+        let (mut base, base_name, base_text) = match (&spec.base, &spec.scenario) {
+            (Some(_), Some(_)) => {
+                return Err(located(
+                    "give either base = \"file.toml\" or an inline [scenario], not both".into(),
+                ))
+            }
+            (None, None) => {
+                return Err(located(
+                    "a sweep needs base = \"scenario.toml\" or an inline [scenario] table".into(),
+                ))
+            }
+            (Some(path), None) => {
+                let text = loader(path).map_err(|e| {
+                    Error::invalid("base", format!("{path:?}"), format!("cannot be read: {e}"))
+                        .locate(text, source)
+                })?;
+                let stem = std::path::Path::new(path)
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("base")
+                    .to_string();
+                let table: toml::Table = toml::from_str(&text).map_err(|e| Error::Scenario {
+                    location: Some(match e.span() {
+                        Some(span) => format!("{path}:{}", line_column(&text, span.start)),
+                        None => path.clone(),
+                    }),
+                    message: e.message().trim_end().to_string(),
+                })?;
+                (table, stem, Some((path.clone(), text)))
+            }
+            (None, Some(table)) => (table.clone(), "sweep".to_string(), None),
+        };
+        // Load what the base references (a CSV reference) once, so runs need no files.
+        let mut scenario = Scenario::deserialize(base.clone()).map_err(|e| match &base_text {
+            Some((path, text)) => Scenario::from_toml_str(text)
+                .err()
+                .map(|e| e.locate(text, path))
+                .unwrap_or_else(|| Error::scenario(e.to_string())),
+            None => located(format!("[scenario]: {e}")),
+        })?;
+        scenario.resolve(loader)?;
+        base = toml::Table::try_from(&scenario)
+            .map_err(|e| located(format!("cannot re-encode the base scenario: {e}")))?;
+        let base_name = scenario.name.clone().unwrap_or(base_name);
+
+        if spec.samples == 0 {
+            return Err(Error::invalid("samples", 0, "must be ≥ 1").locate(text, source));
+        }
+        let mut keys = Vec::new();
+        let mut axes = Vec::new();
+        for (i, vary) in spec.vary.iter().enumerate() {
+            let field = format!("vary[{i}]");
+            let given = [
+                vary.uniform.is_some(),
+                vary.normal.is_some(),
+                vary.lognormal.is_some(),
+                vary.values.is_some(),
+                vary.linspace.is_some(),
+            ];
+            if given.iter().filter(|g| **g).count() != 1 {
+                return Err(Error::invalid(
+                    format!("{field}.key"),
+                    format!("{:?}", vary.key),
+                    "needs exactly one of uniform, normal, lognormal, values, linspace",
+                )
+                .locate(text, source));
+            }
+            let finite = |pair: [f64; 2]| pair.iter().all(|v| v.is_finite());
+            let axis = if let Some([lo, hi]) = vary.uniform {
+                if !(finite([lo, hi]) && lo <= hi) {
+                    return Err(Error::invalid(
+                        format!("{field}.uniform"),
+                        format!("[{lo}, {hi}]"),
+                        "needs finite low ≤ high",
+                    )
+                    .locate(text, source));
+                }
+                Distribution::Uniform(lo, hi)
+            } else if let Some([mean, sd]) = vary.normal {
+                if !(finite([mean, sd]) && sd >= 0.0) {
+                    return Err(Error::invalid(
+                        format!("{field}.normal"),
+                        format!("[{mean}, {sd}]"),
+                        "needs a finite mean and sd ≥ 0",
+                    )
+                    .locate(text, source));
+                }
+                Distribution::Normal(mean, sd)
+            } else if let Some([mu, sigma]) = vary.lognormal {
+                if !(finite([mu, sigma]) && sigma >= 0.0) {
+                    return Err(Error::invalid(
+                        format!("{field}.lognormal"),
+                        format!("[{mu}, {sigma}]"),
+                        "needs a finite μ and σ ≥ 0",
+                    )
+                    .locate(text, source));
+                }
+                Distribution::LogNormal(mu, sigma)
+            } else if let Some(values) = &vary.values {
+                if values.is_empty() {
+                    return Err(Error::invalid(
+                        format!("{field}.values"),
+                        "[]",
+                        "needs at least one value",
+                    )
+                    .locate(text, source));
+                }
+                Distribution::Values(values.clone())
+            } else if let Some((first, last, count)) = vary.linspace {
+                if !(first.is_finite() && last.is_finite() && count >= 1) {
+                    return Err(Error::invalid(
+                        format!("{field}.linspace"),
+                        format!("[{first}, {last}, {count}]"),
+                        "needs finite ends and a count ≥ 1",
+                    )
+                    .locate(text, source));
+                }
+                let values = (0..count)
+                    .map(|k| {
+                        let w = if count == 1 {
+                            0.0
+                        } else {
+                            k as f64 / (count - 1) as f64
+                        };
+                        toml::Value::Float(first + w * (last - first))
+                    })
+                    .collect();
+                Distribution::Values(values)
+            } else {
+                unreachable_axis()?
+            };
+            // The key must exist in the scenario schema: set a trial value and parse.
+            let trial = match &axis {
+                Distribution::Values(values) => values[0].clone(),
+                _ => toml::Value::Float(1.0),
+            };
+            let mut probe = base.clone();
+            set_dotted(&mut probe, &vary.key, trial).map_err(|m| {
+                Error::invalid(format!("{field}.key"), format!("{:?}", vary.key), m)
+                    .locate(text, source)
+            })?;
+            if let Err(e) = Scenario::deserialize(probe) {
+                return Err(Error::invalid(
+                    format!("{field}.key"),
+                    format!("{:?}", vary.key),
+                    format!("is not a scenario key that takes this value: {e}"),
+                )
+                .locate(text, source));
+            }
+            keys.push(vary.key.clone());
+            axes.push(axis);
+        }
+        let grid_sizes = axes
+            .iter()
+            .filter_map(|a| match a {
+                Distribution::Values(v) => Some(v.len()),
+                _ => None,
+            })
+            .collect();
+        Ok(Sweep {
+            base,
+            base_name,
+            keys,
+            axes,
+            samples: spec.samples,
+            seed: spec.seed,
+            grid_sizes,
+        })
+    }
+
+    /// Number of runs: (product of the grid axes' sizes) × samples.
+    pub fn len(&self) -> usize {
+        self.grid_sizes.iter().product::<usize>() * self.samples
+    }
+
+    /// Whether the sweep has no runs (never: every sweep has at least one).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The varied keys, in column order.
+    pub fn keys(&self) -> &[String] {
+        &self.keys
+    }
+
+    /// Name of the base scenario.
+    pub fn base_name(&self) -> &str {
+        &self.base_name
+    }
+
+    /// The parameter values of run `i` (grid axes: first axis slowest; random axes: counter-based
+    /// draws from (seed, i, axis)).
+    pub fn parameters(&self, run: usize) -> Vec<toml::Value> {
+        let mut grid_index = run / self.samples;
+        let mut grid_positions = vec![0; self.grid_sizes.len()];
+        for (slot, size) in grid_positions.iter_mut().zip(&self.grid_sizes).rev() {
+            *slot = grid_index % size;
+            grid_index /= size;
+        }
+        let mut grid_axis = 0;
+        self.axes
+            .iter()
+            .enumerate()
+            .map(|(axis, distribution)| match distribution {
+                Distribution::Values(values) => {
+                    let v = values[grid_positions[grid_axis]].clone();
+                    grid_axis += 1;
+                    v
+                }
+                Distribution::Uniform(lo, hi) => {
+                    toml::Value::Float(lo + (hi - lo) * uniform(self.seed, run, axis, 0))
+                }
+                Distribution::Normal(mean, sd) => {
+                    toml::Value::Float(mean + sd * standard_normal(self.seed, run, axis))
+                }
+                Distribution::LogNormal(mu, sigma) => {
+                    toml::Value::Float((mu + sigma * standard_normal(self.seed, run, axis)).exp())
+                }
+            })
+            .collect()
+    }
+
+    /// The scenario of run `i`: the base with the run's parameters set, named `<base>-<i>`, and
+    /// (if the base has a `[disturbance]` table and its seed is not varied) a per-run noise seed.
+    pub fn scenario(&self, run: usize) -> Result<Scenario> {
+        let mut table = self.base.clone();
+        if table.contains_key("disturbance") && !self.keys.iter().any(|k| k == "disturbance.seed") {
+            let seed = mix(mix(self.seed ^ 0xD1B5_4A32_D192_ED03) ^ run as u64) >> 1;
+            set_dotted(
+                &mut table,
+                "disturbance.seed",
+                toml::Value::Integer(seed as i64),
+            )
+            .map_err(Error::scenario)?;
+        }
+        for (key, value) in self.keys.iter().zip(self.parameters(run)) {
+            set_dotted(&mut table, key, value).map_err(Error::scenario)?;
+        }
+        table.insert(
+            "name".into(),
+            toml::Value::String(format!("{}-{run}", self.base_name)),
+        );
+        Scenario::deserialize(table).map_err(|e| Error::scenario(e.to_string()))
+    }
+
+    /// Runs run `i`; a failure (bad sampled value, simulation failure) is recorded in the row.
+    pub fn run(&self, run: usize) -> RunRow {
+        let parameters = self.parameters(run);
+        let outcome = self
+            .scenario(run)
+            .and_then(|s| Simulation::new(&s))
+            .and_then(|sim| sim.run());
+        match outcome {
+            Ok(record) => RunRow {
+                run,
+                parameters,
+                summary: Some(record.summary),
+                error: None,
+            },
+            Err(e) => RunRow {
+                run,
+                parameters,
+                summary: None,
+                error: Some(e.to_string()),
+            },
+        }
+    }
+
+    /// Runs the given runs on `threads` threads (None: all cores), calling `on_row` as each
+    /// finishes (in completion order; sort by `run` for the table).
+    #[cfg(feature = "parallel")]
+    pub fn run_many(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        on_row: &(dyn Fn(RunRow) + Sync),
+    ) -> Result<()> {
+        use rayon::prelude::*;
+        let mut builder = rayon::ThreadPoolBuilder::new();
+        if let Some(n) = threads {
+            builder = builder.num_threads(n.max(1));
+        }
+        let pool = builder
+            .build()
+            .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))?;
+        pool.install(|| runs.par_iter().for_each(|&i| on_row(self.run(i))));
+        Ok(())
+    }
+}
+
+fn unreachable_axis() -> Result<Distribution> {
+    Err(Error::scenario("an axis needs a distribution"))
+}
+
+/// Runs simulations in parallel on `threads` threads (None: all cores); results in input order,
+/// each identical to running it alone.
+#[cfg(feature = "parallel")]
+pub fn run_batch(
+    simulations: &[Simulation],
+    threads: Option<usize>,
+) -> Result<Vec<Result<crate::Record>>> {
+    use rayon::prelude::*;
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        builder = builder.num_threads(n.max(1));
+    }
+    let pool = builder
+        .build()
+        .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))?;
+    Ok(pool.install(|| simulations.par_iter().map(|s| s.run()).collect()))
+}
