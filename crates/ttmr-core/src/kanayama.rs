@@ -1,5 +1,5 @@
 //! Kanayama's tracking controller (Kanayama, Kimura, Miyazaki & Noguchi, ICRA 1990; the paper's
-//! ref. [13]) for a unicycle-like body, forward or backward.
+//! ref. \[13\]) for a unicycle-like body, forward or backward.
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -41,7 +41,7 @@ pub struct TrackingError {
 
 /// The error of pose (x, y, θ) with respect to the reference, in the body frame.
 pub fn tracking_error(x: f64, y: f64, theta: f64, reference: &ReferenceSample) -> TrackingError {
-    let (s, c) = theta.sin_cos();
+    let (s, c) = crate::trig::sin_cos(theta);
     let (dx, dy) = (reference.x - x, reference.y - y);
     TrackingError {
         x: c * dx + s * dy,
@@ -59,10 +59,9 @@ pub fn kanayama(
     reference: &ReferenceSample,
 ) -> Vector2<f64> {
     let v_r = reference.speed;
+    let (sin_e, cos_e) = crate::trig::sin_cos(error.theta);
     Vector2::new(
-        v_r * error.theta.cos() + gains.k_x * error.x,
-        reference.yaw_rate
-            + v_r * gains.k_y * error.y
-            + v_r.abs() * gains.k_theta * error.theta.sin(),
+        v_r * cos_e + gains.k_x * error.x,
+        reference.yaw_rate + v_r * gains.k_y * error.y + v_r.abs() * gains.k_theta * sin_e,
     )
 }

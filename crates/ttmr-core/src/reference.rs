@@ -52,7 +52,8 @@ impl Segment {
     fn at(&self, s: f64) -> (f64, f64, f64, f64) {
         match *self {
             Segment::Line { x, y, heading, .. } => {
-                (x + s * heading.cos(), y + s * heading.sin(), heading, 0.0)
+                let (sin_h, cos_h) = crate::trig::sin_cos(heading);
+                (x + s * cos_h, y + s * sin_h, heading, 0.0)
             }
             Segment::Arc {
                 x,
@@ -62,12 +63,14 @@ impl Segment {
                 ..
             } => {
                 let angle = heading + curvature * s;
+                let (sin_h, cos_h) = crate::trig::sin_cos(heading);
                 let (px, py) = if curvature.abs() * s < 1e-9 {
-                    (x + s * heading.cos(), y + s * heading.sin())
+                    (x + s * cos_h, y + s * sin_h)
                 } else {
+                    let (sin_a, cos_a) = crate::trig::sin_cos(angle);
                     (
-                        x + (angle.sin() - heading.sin()) / curvature,
-                        y - (angle.cos() - heading.cos()) / curvature,
+                        x + (sin_a - sin_h) / curvature,
+                        y - (cos_a - cos_h) / curvature,
                     )
                 };
                 (px, py, angle, curvature)

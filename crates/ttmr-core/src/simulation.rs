@@ -1207,8 +1207,11 @@ impl Stats {
     }
 }
 
-/// RMS and max distance of the recorded point (columns x, y) from the reference path, each
-/// sample compared with the path within ±10 s of reference time (paths may revisit places).
+/// RMS and max distance of the recorded point (columns x, y) from the reference path. The path
+/// is sampled every 0.05 s of reference time from 10 s before the start; each sample is compared
+/// with the nearest path segment found by a local descent from the previous sample's nearest
+/// segment (the first sample scans ±10 s), so paths that revisit places are followed, not
+/// confused.
 fn path_errors(
     reference: &Reference,
     record: &Record,
@@ -1222,32 +1225,53 @@ fn path_errors(
     }
     const SPACING: f64 = 0.05;
     const WINDOW: f64 = 10.0;
-    // Sampled from WINDOW before the start (bodies behind the tracked one start there).
-    let count = ((t_reached + 2.0 * WINDOW) / SPACING).ceil() as usize + 1;
+    let count = ((t_reached + 2.0 * WINDOW) / SPACING).ceil() as usize + 2;
     let path: Vec<(f64, f64)> = (0..count)
         .map(|i| {
             let s = reference.sample(i as f64 * SPACING - WINDOW);
             (s.x, s.y)
         })
         .collect();
+    let segments = path.len() - 1;
+    let distance_sq =
+        |k: usize, i: usize| point_segment_distance_sq((xs[k], ys[k]), path[i], path[i + 1]);
+    let window = |k: usize| {
+        let lo = ((ts[k] / SPACING).floor().max(0.0)) as usize;
+        let hi = (((ts[k] + 2.0 * WINDOW) / SPACING).ceil() as usize).min(segments - 1);
+        (lo.min(hi), hi)
+    };
+    let (lo, hi) = window(0);
+    let mut best = (lo..=hi)
+        .min_by(|&a, &b| distance_sq(0, a).total_cmp(&distance_sq(0, b)))
+        .unwrap_or(lo);
     let mut sum_sq = 0.0;
     let mut max: f64 = 0.0;
     for k in 0..xs.len() {
-        let lo = ((ts[k] / SPACING).floor().max(0.0)) as usize;
-        let hi = ((((ts[k] + 2.0 * WINDOW) / SPACING).ceil()) as usize).min(path.len() - 1);
-        let mut best = f64::INFINITY;
-        for i in lo..hi.max(lo + 1).min(path.len()) {
-            let a = path[i];
-            let b = path[(i + 1).min(path.len() - 1)];
-            best = best.min(point_segment_distance((xs[k], ys[k]), a, b));
+        let (lo, hi) = window(k);
+        best = best.clamp(lo, hi);
+        let mut d = distance_sq(k, best);
+        loop {
+            let forward = (best < hi).then(|| distance_sq(k, best + 1));
+            let backward = (best > lo).then(|| distance_sq(k, best - 1));
+            match (forward, backward) {
+                (Some(f), _) if f < d => {
+                    best += 1;
+                    d = f;
+                }
+                (_, Some(b)) if b < d => {
+                    best -= 1;
+                    d = b;
+                }
+                _ => break,
+            }
         }
-        sum_sq += best * best;
-        max = max.max(best);
+        sum_sq += d;
+        max = max.max(d);
     }
-    Some(((sum_sq / xs.len() as f64).sqrt(), max))
+    Some(((sum_sq / xs.len() as f64).sqrt(), max.sqrt()))
 }
 
-fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+fn point_segment_distance_sq(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let length_sq = dx * dx + dy * dy;
     let w = if length_sq > 0.0 {
@@ -1255,7 +1279,8 @@ fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
     } else {
         0.0
     };
-    (p.0 - a.0 - w * dx).hypot(p.1 - a.1 - w * dy)
+    let (ex, ey) = (p.0 - a.0 - w * dx, p.1 - a.1 - w * dy);
+    ex * ex + ey * ey
 }
 
 /// The initial state: the tracked body on the reference at rest unless `[initial]` says

@@ -102,7 +102,7 @@ fn check(file: &str, dynamics: Dynamics) -> usize {
                 relative(&bias, &flat(&case["bias"])),
                 relative(&disturbance, &flat(&case["swivel_disturbance"])),
                 relative(
-                    &terms.input_matrix.transpose().as_slice().to_vec(),
+                    terms.input_matrix.transpose().as_slice(),
                     &flat(&case["input_matrix"]),
                 ),
                 relative(&terms.psi_dot, &flat(&case["psi_dot"])),

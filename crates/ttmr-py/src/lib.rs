@@ -1,1 +1,30 @@
-//! Python bindings of ttmr (placeholder until the Python issue).
+//! `ttmr._core`: the compiled half of the Python package. It converts Python objects to
+//! ttmr-core types and back and maps ttmr-core's errors to Python exceptions; every number it
+//! returns is computed by ttmr-core. The typed facade is `python/ttmr/__init__.py`.
+
+use pyo3::prelude::*;
+
+mod convert;
+mod error;
+mod model;
+mod record;
+mod run;
+mod scenario;
+
+/// The compiled module `ttmr._core` (use it through `ttmr`).
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("PRESETS", ttmr_core::Vehicle::PRESETS.to_vec())?;
+    m.add("ScenarioError", py.get_type::<error::ScenarioError>())?;
+    m.add("SimulationError", py.get_type::<error::SimulationError>())?;
+    m.add_class::<scenario::PyScenario>()?;
+    m.add_class::<record::PyRecord>()?;
+    m.add_class::<model::PyModel>()?;
+    m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(run::run_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario::_scenario_from_state, m)?)?;
+    m.add_function(wrap_pyfunction!(record::_result_from_state, m)?)?;
+    Ok(())
+}

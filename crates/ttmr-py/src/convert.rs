@@ -1,0 +1,155 @@
+//! Conversions between Python objects and the plain data of ttmr-core: TOML values (scenario
+//! dicts) and NumPy arrays (columns, states, matrices).
+
+use nalgebra::DMatrix;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use ttmr_core::Error;
+
+use crate::error::to_py_err;
+
+/// A Python value as a TOML value: dict (str keys) → table, list/tuple → array, bool, int,
+/// float, str. `None` entries of a dict are left out (TOML has no null; an absent key takes its
+/// default). `path` names the value in errors, e.g. `vehicle.trailer.body_mass`.
+pub fn py_to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+    let here = if path.is_empty() {
+        "the scenario"
+    } else {
+        path
+    };
+    if let Ok(dict) = value.cast::<PyDict>() {
+        let mut table = toml::Table::new();
+        for (key, item) in dict.iter() {
+            let Ok(key) = key.cast::<PyString>() else {
+                return Err(PyTypeError::new_err(format!(
+                    "{here}: keys must be str, got {}",
+                    type_name(&key)
+                )));
+            };
+            let key: String = key.extract()?;
+            if item.is_none() {
+                continue;
+            }
+            let child = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
+            table.insert(key, py_to_toml(&item, &child)?);
+        }
+        return Ok(toml::Value::Table(table));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for (i, item) in value.try_iter()?.enumerate() {
+            items.push(py_to_toml(&item?, &format!("{path}[{i}]"))?);
+        }
+        return Ok(toml::Value::Array(items));
+    }
+    if let Ok(b) = value.cast::<PyBool>() {
+        return Ok(toml::Value::Boolean(b.is_true()));
+    }
+    if let Ok(s) = value.cast::<PyString>() {
+        return Ok(toml::Value::String(s.extract::<String>()?));
+    }
+    if value.is_instance_of::<PyInt>() {
+        return match value.extract::<i64>() {
+            Ok(i) => Ok(toml::Value::Integer(i)),
+            Err(_) => Err(to_py_err(
+                value.py(),
+                Error::invalid(
+                    here,
+                    value.str()?,
+                    "must fit in a 64-bit integer (TOML's range)",
+                ),
+            )),
+        };
+    }
+    if value.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(value.extract::<f64>()?));
+    }
+    // NumPy scalars and arrays: through their Python equivalents.
+    if value.hasattr("tolist")? && value.hasattr("dtype")? {
+        return py_to_toml(&value.call_method0("tolist")?, path);
+    }
+    Err(PyTypeError::new_err(format!(
+        "{here}: {} is not a TOML value (use dict, list, str, int, float or bool)",
+        type_name(value)
+    )))
+}
+
+/// A TOML value as plain Python objects (dict, list, str, int, float, bool).
+pub fn toml_to_py<'py>(py: Python<'py>, value: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match value {
+        toml::Value::String(s) => s.into_pyobject(py)?.into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => f.into_pyobject(py)?.into_any(),
+        toml::Value::Boolean(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        toml::Value::Datetime(d) => d.to_string().into_pyobject(py)?.into_any(),
+        toml::Value::Array(items) => {
+            let list = PyList::empty(py);
+            for item in items {
+                list.append(toml_to_py(py, item)?)?;
+            }
+            list.into_any()
+        }
+        toml::Value::Table(table) => {
+            let dict = PyDict::new(py);
+            for (key, item) in table {
+                dict.set_item(key, toml_to_py(py, item)?)?;
+            }
+            dict.into_any()
+        }
+    })
+}
+
+/// The type name of a Python object, for error messages.
+pub fn type_name(value: &Bound<'_, PyAny>) -> String {
+    value
+        .get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "object".into())
+}
+
+/// A float64 vector (copied).
+pub fn vector<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, values)
+}
+
+/// A float64 matrix in NumPy's row-major order (copied).
+pub fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (rows, cols) = m.shape();
+    let row_major: Vec<f64> = (0..rows)
+        .flat_map(|i| (0..cols).map(move |j| m[(i, j)]))
+        .collect();
+    PyArray1::from_vec(py, row_major).reshape([rows, cols])
+}
+
+/// A sequence of floats (list, tuple, 1-D array) as a vector; `what` names it in errors.
+pub fn floats(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    if value.is_instance_of::<PyString>() {
+        return Err(PyTypeError::new_err(format!(
+            "{what} must be a sequence of floats, got str"
+        )));
+    }
+    if value.hasattr("ndim")? && value.getattr("ndim")?.extract::<usize>().ok() != Some(1) {
+        return Err(PyTypeError::new_err(format!(
+            "{what} must be 1-D, got an array of shape {}",
+            value.getattr("shape")?.repr()?
+        )));
+    }
+    value.extract::<Vec<f64>>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{what} must be a 1-D sequence of floats, got {}",
+            type_name(value)
+        ))
+    })
+}
+
+/// A string quoted for a `__repr__` the way Python quotes plain names: 'name'.
+pub fn quoted(s: &str) -> String {
+    format!("'{}'", s.replace('\\', "\\\\").replace('\'', "\\'"))
+}

@@ -1,0 +1,210 @@
+//! `ttmr.Model`: the plant model of a scenario, for analysis (derivatives and eq (19) terms).
+
+use nalgebra::{SVector, Vector2};
+use numpy::PyArray2;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+use ttmr_core::{footprint, kinematics, Model, Simulation, State, STATE_CAPACITY};
+
+use crate::convert::{floats, matrix, quoted, vector};
+use crate::error::core;
+use crate::scenario::PyScenario;
+
+/// The plant model of a scenario: its vehicle, dynamics variant and swivel switch, exactly as a
+/// run integrates it. `Model(scenario)`.
+///
+/// States are 1-D sequences in the order `state_names` (see docs/model.md, "State vector");
+/// `initial_state` is the state the run starts from. A state of the wrong length raises
+/// ValueError naming the expected layout.
+#[pyclass(module = "ttmr._core", name = "Model", frozen)]
+#[derive(Debug, Clone)]
+pub struct PyModel {
+    scenario: PyScenario,
+    model: Model,
+    initial: Vec<f64>,
+}
+
+impl PyModel {
+    /// A state checked against the layout.
+    fn state(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        let state = floats(state, "state")?;
+        core(py, || self.model.check_state_length(state.len()))?;
+        Ok(state)
+    }
+}
+
+/// The two inputs [a, b] from a sequence of two floats.
+fn input(value: Option<&Bound<'_, PyAny>>) -> PyResult<Vector2<f64>> {
+    let Some(value) = value else {
+        return Ok(Vector2::zeros());
+    };
+    let tau = floats(value, "tau")?;
+    match tau.as_slice() {
+        [a, b] => Ok(Vector2::new(*a, *b)),
+        _ => Err(PyValueError::new_err(format!(
+            "tau has {} components, expected 2: [tau_left, tau_right] in N·m \
+             ([v_q, omega_q] for kinematic dynamics)",
+            tau.len()
+        ))),
+    }
+}
+
+#[pymethods]
+impl PyModel {
+    /// The model of `scenario` (its plant: the vehicle with any `[disturbance]` payload).
+    #[new]
+    fn new(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> PyResult<Self> {
+        let (model, initial) = core(py, || {
+            Simulation::new(&scenario.inner)
+                .map(|s| (s.model().clone(), s.initial_state().to_vec()))
+        })?;
+        Ok(PyModel {
+            scenario: scenario.clone(),
+            model,
+            initial,
+        })
+    }
+
+    /// The state derivative dx/dt at `state` with wheel torques `tau` = [tau_left, tau_right]
+    /// (N·m); for kinematic dynamics `tau` is the prescribed velocity [v_q, omega_q] instead.
+    fn state_derivative<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let state = self.state(py, state)?;
+        let input = input(Some(tau))?;
+        let mut full = State::zeros();
+        full.as_mut_slice()[..state.len()].copy_from_slice(&state);
+        let derivative: SVector<f64, STATE_CAPACITY> =
+            core(py, || Ok(self.model.state_derivative(&full, &input)))?;
+        Ok(vector(py, &derivative.as_slice()[..state.len()]))
+    }
+
+    /// Every term of eq (19) at `state` with torques `tau` (default zero), as NumPy arrays:
+    /// `mass_matrix` (M̄, U×U), `bias` (n̄v), `input_matrix` (B̄, U×2), `swivel_disturbance`
+    /// (τ̄_d of the model in use), `swivel_mass_matrix` (ΔM), `swivel_bias` (Δn), `friction`,
+    /// `acceleration` (v̇), `psi_dot` (Ψ̇ per caster) and `xi_dot` (ξ̇, eq 4).
+    #[pyo3(signature = (state, tau=None))]
+    fn terms<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        tau: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let state = self.state(py, state)?;
+        let input = input(tau)?;
+        let t = core(py, || self.model.terms(&state, &input))?;
+        let dict = PyDict::new(py);
+        dict.set_item("mass_matrix", matrix(py, &t.mass_matrix)?)?;
+        dict.set_item("bias", vector(py, t.bias.as_slice()))?;
+        dict.set_item("input_matrix", matrix(py, &t.input_matrix)?)?;
+        dict.set_item(
+            "swivel_disturbance",
+            vector(py, t.swivel_disturbance.as_slice()),
+        )?;
+        dict.set_item("swivel_mass_matrix", matrix(py, &t.swivel_mass_matrix)?)?;
+        dict.set_item("swivel_bias", vector(py, t.swivel_bias.as_slice()))?;
+        dict.set_item("friction", vector(py, t.friction.as_slice()))?;
+        dict.set_item("acceleration", vector(py, t.acceleration.as_slice()))?;
+        dict.set_item("psi_dot", vector(py, &t.psi_dot))?;
+        dict.set_item("xi_dot", vector(py, &t.xi_dot))?;
+        Ok(dict)
+    }
+
+    /// Names of the state components in order, e.g. `['x_n', 'y_n', 'theta_n', 'theta_q',
+    /// 'psi_1', 'psi_2', 'psi_3', 'psi_4', 'v_q', 'omega_q']`.
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.model.layout().names()
+    }
+
+    /// The state the scenario's run starts from (a copy).
+    #[getter]
+    fn initial_state<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        vector(py, &self.initial)
+    }
+
+    /// The dynamics variant: "paper", "exact" or "kinematic".
+    #[getter]
+    fn dynamics(&self) -> &'static str {
+        self.model.dynamics().name()
+    }
+
+    /// Whether the casters' swivel effect τ̄_d is modelled.
+    #[getter]
+    fn swivel_disturbance(&self) -> bool {
+        self.model.swivel_disturbance()
+    }
+
+    /// Number of trailers in the chain.
+    #[getter]
+    fn trailer_count(&self) -> usize {
+        self.model.vehicle().trailers.len()
+    }
+
+    /// The vehicle drawn at `state`, as the CLI's path figure draws it, in world coordinates
+    /// (m): `robot` (4×2 outline), `trailers` (one 4×2 outline each), `drawbars` (one 3×2
+    /// polyline each: the body in front, the hitch p, the trailer's n) and `casters` (one 2×2
+    /// segment each: kingpin to wheel contact). Outlines are counter-clockwise from front-left.
+    fn outlines<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let state = self.state(py, state)?;
+        let vehicle = self.model.vehicle();
+        let pose = core(py, || {
+            Ok(kinematics::poses(vehicle, self.model.layout(), &state))
+        })?;
+        let q = &pose.robot;
+        let robot = footprint::robot_outline(&vehicle.robot, q.position.x, q.position.y, q.heading);
+        let mut trailers = Vec::new();
+        let mut drawbars = Vec::new();
+        let mut front = q.position;
+        for ((trailer, n), hitch) in vehicle
+            .trailers
+            .iter()
+            .zip(&pose.trailers)
+            .zip(&pose.hitches)
+        {
+            let outline =
+                footprint::trailer_outline(trailer, n.position.x, n.position.y, n.heading);
+            trailers.push(points(py, &outline)?);
+            drawbars.push(points(py, &[front, hitch.position, n.position])?);
+            front = n.position;
+        }
+        let mut casters = Vec::new();
+        for (kingpin, contact) in pose.kingpins.iter().zip(&pose.caster_contacts) {
+            casters.push(points(py, &[*kingpin, contact.position])?);
+        }
+        let dict = PyDict::new(py);
+        dict.set_item("robot", points(py, &robot)?)?;
+        dict.set_item("trailers", trailers)?;
+        dict.set_item("drawbars", drawbars)?;
+        dict.set_item("casters", casters)?;
+        Ok(dict)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Model(scenario={}, dynamics={}, state={})",
+            quoted(self.scenario.inner.name_or("scenario")),
+            quoted(self.dynamics()),
+            self.model.layout().describe()
+        )
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let class = py.get_type::<PyModel>();
+        (class, (self.scenario.clone(),)).into_pyobject(py)
+    }
+}
+
+/// Points as a k×2 array.
+fn points<'py>(py: Python<'py>, points: &[Vector2<f64>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows: Vec<Vec<f64>> = points.iter().map(|p| vec![p.x, p.y]).collect();
+    PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+}

@@ -1,0 +1,97 @@
+//! `ttmr.run` and `ttmr.run_batch`: runs with the GIL released, batches in parallel on rayon.
+
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyList;
+use rayon::prelude::*;
+use ttmr_core::{Scenario, Simulation};
+
+use crate::convert::type_name;
+use crate::error::{guarded, Failure};
+use crate::record::PyRecord;
+use crate::scenario::PyScenario;
+
+/// Builds and runs one scenario (no GIL needed).
+fn simulate(scenario: &Scenario) -> Result<PyRecord, Failure> {
+    guarded(|| Simulation::new(scenario)?.run()).map(|record| PyRecord {
+        scenario: scenario.clone(),
+        record,
+    })
+}
+
+/// Runs a scenario to its end (or a jackknife event) and returns its `Result`. The GIL is
+/// released while it runs, so other Python threads keep going.
+///
+/// Raises `SimulationError` (with the time and reason) if the integration fails.
+#[pyfunction]
+pub fn run(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> PyResult<PyRecord> {
+    let scenario = scenario.inner.clone();
+    py.detach(|| simulate(&scenario))
+        .map_err(|f| f.into_py_err(py))
+}
+
+/// Runs many scenarios in parallel (rayon, GIL released) and returns their results in input
+/// order; each result is identical to `run(scenario)` (up to `summary["wall_time_s"]`).
+///
+/// `threads` sets the number of worker threads (default: one per core, or RAYON_NUM_THREADS).
+/// If a run fails, all runs still finish, then the error of the first failing scenario in input
+/// order is raised — unless `return_exceptions=True`, in which case its place in the list holds
+/// the exception instead of a `Result`.
+#[pyfunction]
+#[pyo3(signature = (scenarios, threads=None, return_exceptions=false))]
+pub fn run_batch<'py>(
+    py: Python<'py>,
+    scenarios: &Bound<'py, PyAny>,
+    threads: Option<i64>,
+    return_exceptions: bool,
+) -> PyResult<Bound<'py, PyList>> {
+    let mut inputs: Vec<Scenario> = Vec::new();
+    let items = scenarios.try_iter().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "run_batch needs an iterable of Scenario, got {}",
+            type_name(scenarios)
+        ))
+    })?;
+    for (i, item) in items.enumerate() {
+        let item = item?;
+        let Ok(scenario) = item.cast::<PyScenario>() else {
+            return Err(PyTypeError::new_err(format!(
+                "run_batch: item {i} is {}, expected a Scenario",
+                type_name(&item)
+            )));
+        };
+        inputs.push(scenario.get().inner.clone());
+    }
+    let pool = match threads {
+        None => None,
+        Some(n) if n >= 1 => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n as usize)
+                .build()
+                .map_err(|e| PyRuntimeError::new_err(format!("cannot start {n} threads: {e}")))?,
+        ),
+        Some(n) => {
+            return Err(PyValueError::new_err(format!(
+                "threads must be at least 1, got {n}"
+            )))
+        }
+    };
+    let outcomes: Vec<Result<PyRecord, Failure>> = py.detach(|| {
+        let all = || inputs.par_iter().map(simulate).collect();
+        match &pool {
+            Some(pool) => pool.install(all),
+            None => all(),
+        }
+    });
+    let results = PyList::empty(py);
+    for outcome in outcomes {
+        match outcome {
+            Ok(record) => results.append(record)?,
+            Err(failure) if return_exceptions => {
+                results.append(failure.into_py_err(py).into_value(py))?
+            }
+            Err(failure) => return Err(failure.into_py_err(py)),
+        }
+    }
+    Ok(results)
+}

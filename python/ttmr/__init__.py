@@ -1,0 +1,43 @@
+"""ttmr: a differential-drive robot towing off-axle trailers on caster wheels.
+
+Python front end of the ttmr simulator. Everything is computed by the Rust core (the same code
+as the ``ttmr`` command line), so a scenario run here gives the CLI's numbers::
+
+    import ttmr
+
+    scenario = ttmr.Scenario.from_file("scenarios/paper-circle.toml")
+    result = ttmr.run(scenario)                 # GIL released while it runs
+    result["hitch_angle"]                       # float64 NumPy array, named like the CSV column
+    result.summary["max_abs_hitch_angle"]       # the CLI's summary.json as a dict
+
+    results = ttmr.run_batch([scenario, ttmr.Scenario.preset("paper-fixed-casters")])
+
+    model = ttmr.Model(scenario)
+    model.terms(model.initial_state)["mass_matrix"]
+
+Plots (``pip install 'ttmr[plot]'``) are in :mod:`ttmr.plot`.
+"""
+
+from ttmr._core import (
+    PRESETS,
+    Model,
+    Result,
+    Scenario,
+    ScenarioError,
+    SimulationError,
+    __version__,
+    run,
+    run_batch,
+)
+
+__all__ = [
+    "PRESETS",
+    "Model",
+    "Result",
+    "Scenario",
+    "ScenarioError",
+    "SimulationError",
+    "__version__",
+    "run",
+    "run_batch",
+]

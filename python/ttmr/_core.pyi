@@ -1,0 +1,193 @@
+"""Stubs of the compiled module ``ttmr._core`` (checked against it by ``mypy.stubtest``)."""
+
+import os
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Any, ClassVar, Literal, TypedDict, final, overload
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "__version__",
+    "PRESETS",
+    "ScenarioError",
+    "SimulationError",
+    "Scenario",
+    "Result",
+    "Model",
+    "run",
+    "run_batch",
+    "_scenario_from_state",
+    "_result_from_state",
+]
+
+__version__: str
+PRESETS: list[str]
+
+_FloatArray = npt.NDArray[np.float64]
+_Floats = Sequence[float] | npt.NDArray[np.floating[Any]]
+
+class _Terms(TypedDict):
+    """The terms of eq (19), M̄ v̇ + n̄ v + τ̄_d = B̄ τ, at one state (U generalized speeds)."""
+
+    mass_matrix: _FloatArray
+    """M̄, U×U: mass matrix with the casters lumped at their kingpins (eq 28)."""
+    bias: _FloatArray
+    """n̄v, U: Coriolis and centripetal forces (eq 30 times v)."""
+    input_matrix: _FloatArray
+    """B̄, U×2: input matrix (eq 20)."""
+    swivel_disturbance: _FloatArray
+    """τ̄_d = ΔM v̇ + Δn, U: the casters' swivel effect in the model in use."""
+    swivel_mass_matrix: _FloatArray
+    """ΔM, U×U: what the caster wheels add to M̄ (exact dynamics only)."""
+    swivel_bias: _FloatArray
+    """Δn, U: what the caster wheels add to n̄v (eqs 21–23 in the paper variant)."""
+    friction: _FloatArray
+    """Generalized friction forces, U."""
+    acceleration: _FloatArray
+    """v̇ at the given torques, U."""
+    psi_dot: _FloatArray
+    """Ψ̇ of each caster, rad/s (eqs 12–13)."""
+    xi_dot: _FloatArray
+    """ξ̇ = [ẋ_n, ẏ_n, θ̇_n, θ̇_q, θ̇_n2, …] (eq 4)."""
+
+class _Outlines(TypedDict):
+    """The vehicle at one state in world coordinates (m), as the CLI's path figure draws it."""
+
+    robot: _FloatArray
+    """4×2 outline of the robot, counter-clockwise from front-left."""
+    trailers: list[_FloatArray]
+    """4×2 outline of each trailer."""
+    drawbars: list[_FloatArray]
+    """3×2 polyline of each drawbar: the body in front, the hitch p, the trailer's n."""
+    casters: list[_FloatArray]
+    """2×2 segment of each caster: kingpin to wheel contact."""
+
+class ScenarioError(ValueError):
+    """A scenario is invalid: malformed TOML, an unknown key, a wrong type, an impossible value
+    or a bad combination. The message is the CLI's: ``source:line:column: what is wrong``."""
+
+class SimulationError(RuntimeError):
+    """A run failed while integrating (non-finite state, step-size underflow, singular mass
+    matrix); the message gives the simulated time and the reason."""
+
+    t: float
+    """Simulated time of the failure, s."""
+    reason: str
+    """Why the integration failed."""
+
+@final
+class Scenario:
+    """A validated scenario (a TOML scenario file, see docs/scenario.md); immutable, pickles."""
+
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+    @staticmethod
+    def from_toml(text: str) -> Scenario:
+        """Parses TOML text (errors located as ``<string>:line:column``; a CSV reference is read
+        relative to the current directory; unnamed scenarios are called "scenario")."""
+    @staticmethod
+    def from_file(path: str | os.PathLike[str]) -> Scenario:
+        """Reads a scenario file exactly like ``ttmr run PATH`` (errors located as
+        ``PATH:line:column``, named after the file stem, CSV references beside the file)."""
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> Scenario:
+        """Builds a scenario from a dict shaped like the TOML file (as ``to_dict`` returns it);
+        errors name the key (``<dict> at model.foo: ...``); ``None`` values count as absent."""
+    @staticmethod
+    def preset(name: str) -> Scenario:
+        """A default run of a vehicle preset (one of ``PRESETS``): Kanayama tracking of a 23.5 m
+        circle at 0.5 m/s for 20 s."""
+    def to_toml(self) -> str:
+        """The scenario as TOML text; ``Scenario.from_toml(s.to_toml()) == s``."""
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a dict shaped like the TOML file (only the keys that are set)."""
+    @property
+    def name(self) -> str:
+        """The ``name`` key, else the file stem, else "scenario"."""
+    @property
+    def description(self) -> str | None:
+        """The ``description`` key, if given."""
+    def __eq__(self, value: object, /) -> bool: ...
+    def __ne__(self, value: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+
+@final
+class Result:
+    """One run: the CLI's trajectory.csv as float64 NumPy columns plus its summary.json;
+    immutable, pickles."""
+
+    def __getitem__(self, name: str, /) -> _FloatArray:
+        """One column as a float64 array (a copy); KeyError lists the columns."""
+    def __contains__(self, name: str, /) -> bool: ...
+    def __iter__(self) -> Iterator[str]:
+        """The column names, in CSV order."""
+    def __len__(self) -> int:
+        """Number of recorded samples."""
+    @property
+    def columns(self) -> list[str]:
+        """Column names, in the CLI's CSV order."""
+    @property
+    def summary(self) -> dict[str, Any]:
+        """The run's metrics: the CLI's summary.json as a dict (absent metrics are None)."""
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario that was run."""
+    def to_dict(self) -> dict[str, _FloatArray]:
+        """All columns as a dict of float64 arrays, in CSV order."""
+    def to_pandas(self) -> Any:
+        """The columns as a pandas DataFrame (ImportError if pandas is not installed)."""
+    def __reduce__(self) -> tuple[Any, ...]: ...
+
+@final
+class Model:
+    """The plant model of a scenario (vehicle, dynamics, swivel switch) as a run integrates it.
+    States are 1-D sequences in the order ``state_names``; a wrong length raises ValueError
+    naming the expected layout."""
+
+    def __new__(cls, scenario: Scenario) -> Model: ...
+    def state_derivative(self, state: _Floats, tau: _Floats) -> _FloatArray:
+        """dx/dt at ``state`` with wheel torques ``tau`` = [tau_left, tau_right] (N·m; for
+        kinematic dynamics the velocity [v_q, omega_q])."""
+    def terms(self, state: _Floats, tau: _Floats | None = None) -> _Terms:
+        """Every term of eq (19) at ``state`` with torques ``tau`` (default zero)."""
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the state components in order."""
+    @property
+    def initial_state(self) -> _FloatArray:
+        """The state the scenario's run starts from (a copy)."""
+    @property
+    def dynamics(self) -> Literal["paper", "exact", "kinematic"]:
+        """The dynamics variant."""
+    @property
+    def swivel_disturbance(self) -> bool:
+        """Whether the casters' swivel effect τ̄_d is modelled."""
+    @property
+    def trailer_count(self) -> int:
+        """Number of trailers in the chain."""
+    def outlines(self, state: _Floats) -> _Outlines:
+        """The vehicle drawn at ``state``: outlines, drawbars and casters (m)."""
+    def __reduce__(self) -> tuple[Any, ...]: ...
+
+def run(scenario: Scenario) -> Result:
+    """Runs a scenario to its end (or a jackknife event), GIL released; raises
+    SimulationError if the integration fails."""
+@overload
+def run_batch(
+    scenarios: Iterable[Scenario],
+    threads: int | None = None,
+    return_exceptions: Literal[False] = False,
+) -> list[Result]:
+    """Runs scenarios in parallel (rayon, GIL released); results in input order, identical to
+    ``run``. A failure raises the first failing scenario's error after all runs finish, unless
+    ``return_exceptions=True`` puts the exception in its place."""
+@overload
+def run_batch(
+    scenarios: Iterable[Scenario],
+    threads: int | None = None,
+    return_exceptions: bool = False,
+) -> list[Result | ScenarioError | RuntimeError]: ...
+def _scenario_from_state(state: str) -> Scenario:
+    """Rebuilds a pickled scenario."""
+def _result_from_state(scenario: str, columns: list[str], data: bytes, summary: str) -> Result:
+    """Rebuilds a pickled result."""

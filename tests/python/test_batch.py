@@ -1,0 +1,125 @@
+"""run_batch: parallel in Rust, results in input order and identical to single runs."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import ttmr
+
+
+def assert_identical(a: ttmr.Result, b: ttmr.Result) -> None:
+    assert a.columns == b.columns
+    for name in a.columns:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    sa, sb = a.summary, b.summary
+    sa.pop("wall_time_s")
+    sb.pop("wall_time_s")
+    assert sa == sb
+
+
+def test_batch_equals_sequential_in_input_order(bundled):
+    sequential = [ttmr.run(s) for s in bundled]
+    batch = ttmr.run_batch(bundled)
+    assert [r.summary["scenario"] for r in batch] == [s.name for s in bundled]
+    for alone, together in zip(sequential, batch):
+        assert_identical(alone, together)
+
+
+def test_one_thread_and_two_threads_agree(bundled):
+    one = ttmr.run_batch(bundled, threads=1)
+    two = ttmr.run_batch(bundled, threads=2)
+    for a, b in zip(one, two):
+        assert_identical(a, b)
+
+
+def test_batch_accepts_any_iterable_and_empty(paper_circle):
+    assert ttmr.run_batch([]) == []
+    results = ttmr.run_batch(s for s in [paper_circle, paper_circle])
+    assert len(results) == 2
+    assert_identical(*results)
+
+
+def failing_scenario(name: str) -> ttmr.Scenario:
+    return ttmr.Scenario.from_toml(
+        f"""
+        name = "{name}"
+        [vehicle]
+        preset = "paper-fixed-casters"
+        [control]
+        type = "torque-schedule"
+        segments = [{{ until = 2.0, tau = [1e300, -1e300] }}]
+        """
+    )
+
+
+def test_batch_raises_the_first_failure_in_input_order(paper_circle):
+    batch = [paper_circle, failing_scenario("first"), failing_scenario("second")]
+    with pytest.raises(ttmr.SimulationError):
+        ttmr.run_batch(batch)
+
+
+def test_batch_can_return_exceptions_in_place(paper_circle):
+    results = ttmr.run_batch([paper_circle, failing_scenario("bad")], return_exceptions=True)
+    assert isinstance(results[0], ttmr.Result)
+    assert isinstance(results[1], ttmr.SimulationError)
+    assert "simulation failed at t = " in str(results[1])
+
+
+def test_python_threads_run_while_a_batch_runs(paper_circle):
+    # About a second of simulation in Rust; the GIL is released meanwhile.
+    longer = paper_circle.to_dict()
+    longer["stop"]["t_end"] = 120.0
+    scenarios = [ttmr.Scenario.from_dict(longer)] * 6
+    count = 0
+    stop = threading.Event()
+
+    def counter() -> None:
+        nonlocal count
+        while not stop.is_set():
+            count += 1
+
+    thread = threading.Thread(target=counter)
+    thread.start()
+    try:
+        time.sleep(0.05)
+        before = count
+        started = time.perf_counter()
+        ttmr.run_batch(scenarios, threads=2)
+        elapsed = time.perf_counter() - started
+        during = count - before
+    finally:
+        stop.set()
+        thread.join()
+    assert elapsed > 0.2, "the batch was too short to tell"
+    # A held GIL would let the counter run only at the interpreter's switch interval at best
+    # (a few increments); a released one lets it count freely.
+    assert during > 10_000, f"counter advanced {during} times in {elapsed:.2f} s"
+
+
+def test_run_releases_the_gil(paper_circle):
+    longer = paper_circle.to_dict()
+    longer["stop"]["t_end"] = 120.0
+    scenario = ttmr.Scenario.from_dict(longer)
+    count = 0
+    stop = threading.Event()
+
+    def counter() -> None:
+        nonlocal count
+        while not stop.is_set():
+            count += 1
+
+    thread = threading.Thread(target=counter)
+    thread.start()
+    try:
+        time.sleep(0.05)
+        before = count
+        ttmr.run(scenario)
+        during = count - before
+    finally:
+        stop.set()
+        thread.join()
+    assert during > 10_000

@@ -1,0 +1,238 @@
+"""Every error path raises the documented exception with the CLI's message; none panics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ttmr
+
+from support import SCENARIOS
+
+PANIC = "PanicException"
+
+
+def scenario_error(text: str) -> ttmr.ScenarioError:
+    with pytest.raises(ttmr.ScenarioError) as caught:
+        ttmr.Scenario.from_toml(text)
+    assert isinstance(caught.value, ValueError)
+    return caught.value
+
+
+def test_scenario_error_is_a_value_error_and_simulation_error_a_runtime_error():
+    assert issubclass(ttmr.ScenarioError, ValueError)
+    assert issubclass(ttmr.SimulationError, RuntimeError)
+
+
+def test_malformed_toml_is_located():
+    error = scenario_error('name = "x"\n[vehicle\n')
+    assert str(error).startswith("<string>:2:")
+
+
+def test_unknown_key_is_named_and_located(paper_circle_text):
+    error = scenario_error(paper_circle_text.replace("[model]", "[model]\nstiffness = 1.0"))
+    assert "stiffness" in str(error)
+    assert str(error).startswith("<string>:10:1:")
+
+
+def test_negative_mass_names_the_key_value_and_rule():
+    error = scenario_error("[vehicle.trailer]\nbody_mass = -3.0\n")
+    assert str(error) == "<string>:2:1: vehicle.trailer.body_mass = -3: must be > 0 kg"
+
+
+def test_wrong_type_is_located():
+    error = scenario_error('[reference]\ntype = "circle"\nradius = "big"\n')
+    assert str(error).startswith("<string>:3:10:")
+    assert "expected f64" in str(error)
+
+
+def test_unknown_preset_lists_the_presets():
+    with pytest.raises(ttmr.ScenarioError, match="paper-four-casters"):
+        ttmr.Scenario.preset("tricycle")
+
+
+def test_missing_file_names_the_path(tmp_path: Path):
+    missing = tmp_path / "nowhere.toml"
+    with pytest.raises(ttmr.ScenarioError) as caught:
+        ttmr.Scenario.from_file(missing)
+    assert str(caught.value).startswith(f"cannot read {missing}: ")
+
+
+def test_errors_in_a_file_are_located_in_the_file(tmp_path: Path, paper_circle_text):
+    path = tmp_path / "bad.toml"
+    path.write_text(paper_circle_text.replace("radius = 23.5", "radius = -1.0"))
+    with pytest.raises(ttmr.ScenarioError) as caught:
+        ttmr.Scenario.from_file(path)
+    assert str(caught.value).startswith(f"{path}:24:1: reference.radius = -1: must be > 0 m")
+
+
+def test_missing_csv_reference_is_a_scenario_error(tmp_path: Path):
+    path = tmp_path / "csv.toml"
+    path.write_text('[reference]\ntype = "csv"\nfile = "absent.csv"\n')
+    with pytest.raises(ttmr.ScenarioError, match="absent.csv"):
+        ttmr.Scenario.from_file(path)
+
+
+def test_csv_reference_is_read_beside_the_file_and_kept(tmp_path: Path):
+    (tmp_path / "ref.csv").write_text("t,x,y\n0,0,0\n10,5,0\n")
+    path = tmp_path / "csv.toml"
+    path.write_text('[reference]\ntype = "csv"\nfile = "ref.csv"\n[stop]\nt_end = 2.0\n')
+    scenario = ttmr.Scenario.from_file(path)
+    (tmp_path / "ref.csv").unlink()
+    assert ttmr.Scenario.from_toml(scenario.to_toml()) == scenario
+    assert len(ttmr.run(scenario)) > 0
+
+
+def test_dict_errors_name_the_key():
+    with pytest.raises(ttmr.ScenarioError, match=r"^<dict> at model\.stiffness: unknown field"):
+        ttmr.Scenario.from_dict({"model": {"stiffness": 1.0}})
+    with pytest.raises(ttmr.ScenarioError, match=r"^<dict>: vehicle\.trailer\.body_mass = -3"):
+        ttmr.Scenario.from_dict({"vehicle": {"trailer": {"body_mass": -3.0}}})
+    with pytest.raises(ttmr.ScenarioError, match=r"stop\.t_end"):
+        ttmr.Scenario.from_dict({"stop": {"t_end": 2**70}})
+
+
+def absurd_torques() -> ttmr.Scenario:
+    return ttmr.Scenario.from_toml(
+        """
+        [vehicle]
+        preset = "paper-fixed-casters"
+        [control]
+        type = "torque-schedule"
+        segments = [{ until = 2.0, tau = [1e300, -1e300] }]
+        """
+    )
+
+
+def test_simulation_failure_gives_time_and_reason():
+    with pytest.raises(ttmr.SimulationError) as caught:
+        ttmr.run(absurd_torques())
+    error = caught.value
+    assert isinstance(error, RuntimeError)
+    assert str(error).startswith("simulation failed at t = ")
+    assert isinstance(error.t, float) and 0.0 <= error.t <= 2.0
+    assert error.reason and error.reason in str(error)
+
+
+def test_wrong_state_length_names_the_layout(paper_circle):
+    model = ttmr.Model(paper_circle)
+    expected = "[x_n, y_n, theta_n, theta_q, psi_1, psi_2, psi_3, psi_4, v_q, omega_q]"
+    for call in (
+        lambda: model.state_derivative([0.0] * 3, [0.0, 0.0]),
+        lambda: model.terms(np.zeros(11)),
+        lambda: model.outlines([]),
+    ):
+        with pytest.raises(ValueError) as caught:
+            call()
+        assert not isinstance(caught.value, ttmr.ScenarioError)
+        assert expected in str(caught.value)
+    with pytest.raises(ValueError, match="expected 2"):
+        model.state_derivative(model.initial_state, [1.0, 2.0, 3.0])
+
+
+WRONG_TYPES = [
+    lambda m, s: ttmr.run("paper-circle.toml"),
+    lambda m, s: ttmr.run(None),
+    lambda m, s: ttmr.run_batch(3),
+    lambda m, s: ttmr.run_batch([s, "x"]),
+    lambda m, s: ttmr.run_batch([s], threads="two"),
+    lambda m, s: ttmr.Model({"vehicle": {}}),
+    lambda m, s: ttmr.Scenario.from_toml(b"name = 'x'"),
+    lambda m, s: ttmr.Scenario.from_file(3),
+    lambda m, s: ttmr.Scenario.from_dict("name = 'x'"),
+    lambda m, s: ttmr.Scenario.from_dict({1: 2}),
+    lambda m, s: ttmr.Scenario.from_dict({"vehicle": {"preset": object()}}),
+    lambda m, s: ttmr.Scenario.preset(3),
+    lambda m, s: m.state_derivative("abc", [0.0, 0.0]),
+    lambda m, s: m.state_derivative(None, [0.0, 0.0]),
+    lambda m, s: m.state_derivative(np.zeros((10, 1)), [0.0, 0.0]),
+    lambda m, s: m.state_derivative(m.initial_state, "ab"),
+    lambda m, s: m.terms([object()] * 10),
+    lambda m, s: ttmr.run(s)[0],
+]
+
+
+@pytest.mark.parametrize("call", WRONG_TYPES)
+def test_wrong_argument_types_raise_type_error(call, paper_circle):
+    with pytest.raises(TypeError):
+        call(ttmr.Model(paper_circle), paper_circle)
+
+
+def test_unknown_column_is_a_key_error_listing_the_columns(paper_circle):
+    result = ttmr.run(paper_circle)
+    with pytest.raises(KeyError, match="hitch_angle"):
+        result["hitch"]
+
+
+def test_bad_thread_counts_are_value_errors(paper_circle):
+    for threads in (0, -1):
+        with pytest.raises(ValueError, match="at least 1"):
+            ttmr.run_batch([paper_circle], threads=threads)
+
+
+HOSTILE_STATES = [
+    np.full(10, np.nan),
+    np.full(10, np.inf),
+    np.full(10, -np.inf),
+    np.full(10, 1e308),
+    np.zeros(10),
+]
+
+
+@pytest.mark.parametrize("state", HOSTILE_STATES, ids=["nan", "inf", "-inf", "huge", "zero"])
+def test_hostile_states_never_panic(state, paper_circle):
+    model = ttmr.Model(paper_circle)
+    for tau in ([0.0, 0.0], [np.nan, np.inf], [1e308, -1e308]):
+        try:
+            model.state_derivative(state, tau)
+            model.terms(state, tau)
+            model.outlines(state)
+        except BaseException as error:  # noqa: BLE001 - the point is what it is
+            assert type(error).__name__ != PANIC
+            raise
+
+
+HOSTILE_SCENARIOS = [
+    "[integrator]\ndt = 0.0\n",
+    "[integrator]\ndt = -1.0\n",
+    "[integrator]\ndt = nan\n",
+    "[integrator]\nmethod = 'dopri5'\nrtol = 0.0\natol = 0.0\n",
+    "[stop]\nt_end = inf\n",
+    "[stop]\nt_end = 1e-300\n",
+    "[output]\nrate_hz = 0.0\n",
+    "[output]\nrate_hz = 1e300\n",
+    "[vehicle.robot]\nwheel_radius = 0.0\n",
+    "[vehicle.trailer]\nhitch_to_axle = 0.0\n",
+    "[vehicle]\ntrailers = []\n",
+    "[vehicle]\ntrailers = [{}, {}, {}, {}, {}, {}]\n",
+    "[vehicle.trailer.caster]\ntrail = 0.0\n",
+    "[reference]\ntype = 'circle'\nradius = 1e-300\n",
+    "[reference]\ntype = 'waypoints'\npoints = []\n",
+    "[reference]\ntype = 'waypoints'\npoints = [[0.0, 0.0]]\n",
+    "[reference]\ntype = 'waypoints'\npoints = [[0.0, 0.0], [0.0, 0.0]]\n",
+    "[reference]\ntype = 'line'\nspeed = 1e300\n[stop]\nt_end = 1.0\n",
+    "[control]\ntype = 'torque-schedule'\nsegments = []\n",
+    "[control]\ntype = 'velocity-schedule'\nsegments = [{ until = 1.0, v = [1e300, 1e300] }]\n",
+    "[initial]\npsi = [0.0]\n",
+    "[initial]\nhitch_angles = [0.1, 0.2, 0.3]\n",
+    "[disturbance]\ntorque_noise = -1.0\n",
+    "[disturbance]\npayload_mass = -150.0\n",
+]
+
+
+@pytest.mark.parametrize("text", HOSTILE_SCENARIOS)
+def test_hostile_scenarios_raise_documented_errors(text):
+    if "[reference]" not in text and "[control]" not in text:
+        text = "[reference]\ntype = 'line'\n" + text
+    try:
+        ttmr.run(ttmr.Scenario.from_toml(text))
+    except (ttmr.ScenarioError, ttmr.SimulationError):
+        pass
+    except BaseException as error:  # noqa: BLE001
+        pytest.fail(f"{type(error).__name__}: {error}")
+
+
+def test_bundled_scenarios_load(bundled):
+    assert len(bundled) == len(list(SCENARIOS.glob("*.toml")))
