@@ -15,7 +15,8 @@ as the ``ttmr`` command line), so a scenario run here gives the CLI's numbers::
     model = ttmr.Model(scenario)
     model.terms(model.initial_state)["mass_matrix"]
 
-Plots (``pip install 'ttmr[plot]'``) are in :mod:`ttmr.plot`.
+Plots (``pip install 'ttmr[plot]'``) are in :mod:`ttmr.plot`. Sweeps: ``ttmr.sweep(path)`` on this
+machine, ``ttmr.dask.sweep(client, path)`` on a Dask cluster (docs/sweep.md).
 """
 
 from ttmr._core import (
@@ -25,10 +26,12 @@ from ttmr._core import (
     Scenario,
     ScenarioError,
     SimulationError,
+    Sweep,
     __version__,
     run,
     run_batch,
 )
+from ttmr._sweep import sweep
 
 __all__ = [
     "PRESETS",
@@ -37,7 +40,9 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "SimulationError",
+    "Sweep",
     "__version__",
     "run",
     "run_batch",
+    "sweep",
 ]

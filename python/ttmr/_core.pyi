@@ -19,6 +19,8 @@ __all__ = [
     "run_batch",
     "_scenario_from_state",
     "_result_from_state",
+    "Sweep",
+    "_sweep_from_toml",
 ]
 
 __version__: str
@@ -191,3 +193,27 @@ def _scenario_from_state(state: str) -> Scenario:
     """Rebuilds a pickled scenario."""
 def _result_from_state(scenario: str, columns: list[str], data: bytes, summary: str) -> Result:
     """Rebuilds a pickled result."""
+
+_Row = tuple[int, list[float | int | str | bool], list[float], str]
+
+@final
+class Sweep:
+    """A parameter sweep: a base scenario and the varied keys (docs/sweep.md)."""
+
+    @staticmethod
+    def from_file(path: str | os.PathLike[str]) -> Sweep: ...
+    @staticmethod
+    def from_toml(text: str) -> Sweep: ...
+    def to_toml(self) -> str: ...
+    def __len__(self) -> int: ...
+    @property
+    def keys(self) -> list[str]: ...
+    @property
+    def metrics(self) -> list[str]: ...
+    @property
+    def base_name(self) -> str: ...
+    def scenario(self, run: int) -> Scenario: ...
+    def run_rows(self, runs: list[int] | None = None, threads: int | None = None) -> list[_Row]: ...
+    def __reduce__(self) -> tuple[Any, tuple[str]]: ...
+
+def _sweep_from_toml(text: str) -> Sweep: ...

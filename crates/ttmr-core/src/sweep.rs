@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::scenario::{line_column, Scenario};
-use crate::simulation::{Simulation, Summary};
+use crate::simulation::{Record, Simulation, Summary};
 use crate::{Error, Result};
 
 /// One `[[vary]]` entry as written.
@@ -285,7 +285,17 @@ impl Sweep {
                 .unwrap_or_else(|| Error::scenario(e.to_string())),
             None => located(format!("[scenario]: {e}")),
         })?;
-        scenario.resolve(loader)?;
+        // Files the base references are relative to the base file, as for `ttmr run`.
+        let base_folder = spec
+            .base
+            .as_deref()
+            .and_then(|path| std::path::Path::new(path).parent());
+        match base_folder {
+            Some(folder) if !folder.as_os_str().is_empty() => {
+                scenario.resolve(&|file: &str| loader(&folder.join(file).to_string_lossy()))?
+            }
+            _ => scenario.resolve(loader)?,
+        }
         base = toml::Table::try_from(&scenario)
             .map_err(|e| located(format!("cannot re-encode the base scenario: {e}")))?;
         let base_name = scenario.name.clone().unwrap_or(base_name);
@@ -435,6 +445,11 @@ impl Sweep {
         &self.base_name
     }
 
+    /// Seed of every random draw (`seed` in the sweep file).
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
     /// The parameter values of run `i` (grid axes: first axis slowest; random axes: counter-based
     /// draws from (seed, i, axis)).
     pub fn parameters(&self, run: usize) -> Vec<toml::Value> {
@@ -492,24 +507,36 @@ impl Sweep {
 
     /// Runs run `i`; a failure (bad sampled value, simulation failure) is recorded in the row.
     pub fn run(&self, run: usize) -> RunRow {
+        self.run_recorded(run).0
+    }
+
+    /// Runs run `i` and also returns its trajectory (None when the run failed), for front ends
+    /// that keep each run's trajectory.
+    pub fn run_recorded(&self, run: usize) -> (RunRow, Option<Record>) {
         let parameters = self.parameters(run);
         let outcome = self
             .scenario(run)
             .and_then(|s| Simulation::new(&s))
             .and_then(|sim| sim.run());
         match outcome {
-            Ok(record) => RunRow {
-                run,
-                parameters,
-                summary: Some(record.summary),
-                error: None,
-            },
-            Err(e) => RunRow {
-                run,
-                parameters,
-                summary: None,
-                error: Some(e.to_string()),
-            },
+            Ok(record) => (
+                RunRow {
+                    run,
+                    parameters,
+                    summary: Some(record.summary.clone()),
+                    error: None,
+                },
+                Some(record),
+            ),
+            Err(e) => (
+                RunRow {
+                    run,
+                    parameters,
+                    summary: None,
+                    error: Some(e.to_string()),
+                },
+                None,
+            ),
         }
     }
 
@@ -522,6 +549,17 @@ impl Sweep {
         threads: Option<usize>,
         on_row: &(dyn Fn(RunRow) + Sync),
     ) -> Result<()> {
+        self.run_many_recorded(runs, threads, &|row, _| on_row(row))
+    }
+
+    /// [`Sweep::run_many`] that also hands `on_run` each run's trajectory (None when it failed).
+    #[cfg(feature = "parallel")]
+    pub fn run_many_recorded(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
+    ) -> Result<()> {
         use rayon::prelude::*;
         let mut builder = rayon::ThreadPoolBuilder::new();
         if let Some(n) = threads {
@@ -530,7 +568,12 @@ impl Sweep {
         let pool = builder
             .build()
             .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))?;
-        pool.install(|| runs.par_iter().for_each(|&i| on_row(self.run(i))));
+        pool.install(|| {
+            runs.par_iter().for_each(|&i| {
+                let (row, record) = self.run_recorded(i);
+                on_run(row, record)
+            })
+        });
         Ok(())
     }
 }
@@ -555,4 +598,45 @@ pub fn run_batch(
         .build()
         .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))?;
     Ok(pool.install(|| simulations.par_iter().map(|s| s.run()).collect()))
+}
+
+impl Sweep {
+    /// The sweep as self-contained TOML — base scenario inlined as `[scenario]` (CSV rows
+    /// included) — which [`Sweep::from_toml_str`] reads back without any file: what a cluster
+    /// ships to its workers.
+    pub fn to_toml_string(&self) -> Result<String> {
+        let mut scenario = self.base.clone();
+        scenario.insert("name".into(), toml::Value::String(self.base_name.clone()));
+        let vary = self
+            .keys
+            .iter()
+            .zip(&self.axes)
+            .map(|(key, axis)| {
+                let mut spec = VarySpec {
+                    key: key.clone(),
+                    uniform: None,
+                    normal: None,
+                    lognormal: None,
+                    values: None,
+                    linspace: None,
+                };
+                match axis {
+                    Distribution::Uniform(a, b) => spec.uniform = Some([*a, *b]),
+                    Distribution::Normal(a, b) => spec.normal = Some([*a, *b]),
+                    Distribution::LogNormal(a, b) => spec.lognormal = Some([*a, *b]),
+                    Distribution::Values(v) => spec.values = Some(v.clone()),
+                }
+                spec
+            })
+            .collect();
+        let spec = SweepSpec {
+            base: None,
+            scenario: Some(scenario),
+            samples: self.samples,
+            seed: self.seed,
+            vary,
+        };
+        toml::to_string(&spec)
+            .map_err(|e| Error::scenario(format!("cannot write the sweep as TOML: {e}")))
+    }
 }

@@ -83,3 +83,24 @@ fn a_failing_run_is_a_row_with_its_error() {
         "{message}"
     );
 }
+
+#[test]
+fn a_self_contained_sweep_reads_back_identically() {
+    let s = sweep("[[vary]]\nkey = \"vehicle.trailer.caster.trail\"\nnormal = [0.04, 0.005]\n[[vary]]\nkey = \"model.dynamics\"\nvalues = [\"paper\", \"exact\"]\n").expect("sweep");
+    let text = s.to_toml_string().expect("toml");
+    let back = Sweep::from_toml_str(&text, "shipped", &|p| {
+        Err(std::io::Error::other(format!("no file {p}")))
+    })
+    .expect("reads back");
+    assert_eq!(
+        (back.len(), back.keys(), back.base_name()),
+        (s.len(), s.keys(), s.base_name())
+    );
+    for i in 0..s.len() {
+        assert_eq!(back.parameters(i), s.parameters(i));
+        assert_eq!(
+            back.scenario(i).expect("scenario"),
+            s.scenario(i).expect("scenario")
+        );
+    }
+}

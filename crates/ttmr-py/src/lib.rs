@@ -10,6 +10,7 @@ mod model;
 mod record;
 mod run;
 mod scenario;
+mod sweep;
 
 /// The compiled module `ttmr._core` (use it through `ttmr`).
 #[pymodule]
@@ -26,5 +27,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::run_batch, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::_scenario_from_state, m)?)?;
     m.add_function(wrap_pyfunction!(record::_result_from_state, m)?)?;
+    m.add_class::<sweep::PySweep>()?;
+    m.add_function(wrap_pyfunction!(sweep::_sweep_from_toml, m)?)?;
     Ok(())
 }

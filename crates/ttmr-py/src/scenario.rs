@@ -52,7 +52,7 @@ fn load(
 }
 
 /// Reads files named in the scenario relative to `dir`.
-fn loader_in(dir: PathBuf) -> impl Fn(&str) -> std::io::Result<String> {
+pub(crate) fn loader_in(dir: PathBuf) -> impl Fn(&str) -> std::io::Result<String> {
     move |path: &str| std::fs::read_to_string(dir.join(path))
 }
 

@@ -1,0 +1,99 @@
+"""Sweeps from Python: the local table, reproducibility, pickling, errors, and Dask row for row."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ttmr
+
+SWEEP = """
+samples = 3
+seed = 11
+[scenario]
+name = "tiny"
+[scenario.vehicle]
+preset = "paper-fixed-casters"
+[scenario.control]
+type = "kanayama"
+[scenario.reference]
+type = "circle"
+radius = 5.0
+speed = 0.5
+[scenario.stop]
+t_end = 0.5
+[[vary]]
+key = "vehicle.trailer.caster.trail"
+uniform = [0.02, 0.06]
+[[vary]]
+key = "vehicle.robot.body_mass"
+values = [50.0, -5.0]
+"""
+
+
+def _same(a, b) -> None:
+    assert list(a.columns) == list(b.columns)
+    for column in a.columns:
+        left, right = np.asarray(a[column]), np.asarray(b[column])
+        if left.dtype == object:
+            assert list(left) == list(right), column
+        else:
+            np.testing.assert_array_equal(left, right, err_msg=column)
+
+
+def test_sweep_table_has_runs_keys_metrics_and_errors() -> None:
+    s = ttmr.Sweep.from_toml(SWEEP)
+    assert len(s) == 6
+    df = ttmr.sweep(s, threads=2)
+    assert list(df.columns) == ["run", *s.keys, *s.metrics, "error"]
+    assert list(df["run"]) == list(range(6))
+    good, bad = df[df["error"] == ""], df[df["error"] != ""]
+    assert len(good) == 3 and len(bad) == 3
+    assert all("vehicle.robot.body_mass = -5" in e for e in bad["error"])
+    assert np.isfinite(good["rms_tracking_error"]).all()
+    assert np.isnan(bad["rms_tracking_error"]).all()
+    trails = df["vehicle.trailer.caster.trail"]
+    assert ((trails >= 0.02) & (trails <= 0.06)).all()
+
+
+def test_same_table_with_one_and_two_threads() -> None:
+    s = ttmr.Sweep.from_toml(SWEEP)
+    _same(ttmr.sweep(s, threads=1), ttmr.sweep(s, threads=2))
+
+
+def test_sweep_pickles_self_contained(tmp_path: Path) -> None:
+    base = tmp_path / "base.toml"
+    base.write_text('[control]\ntype = "velocity-schedule"\nsegments = [{ until = 0.3, v = [0.3, 0.1] }]\n')
+    study = tmp_path / "study.toml"
+    study.write_text('base = "base.toml"\n[[vary]]\nkey = "vehicle.trailer.body_mass"\nlinspace = [100.0, 200.0, 3]\n')
+    s = ttmr.Sweep.from_file(study)
+    base.unlink()  # the pickled form needs no file
+    back = pickle.loads(pickle.dumps(s))
+    _same(ttmr.sweep(back), ttmr.sweep(s))
+    assert back.keys == ["vehicle.trailer.body_mass"]
+
+
+def test_unknown_key_is_a_scenario_error_before_any_run() -> None:
+    with pytest.raises(ttmr.ScenarioError, match="hitch_ofset"):
+        ttmr.Sweep.from_toml(SWEEP.replace("vehicle.robot.body_mass", "vehicle.robot.hitch_ofset"))
+    with pytest.raises(TypeError):
+        ttmr.sweep(42)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="out of range"):
+        ttmr.Sweep.from_toml(SWEEP).run_rows([99])
+
+
+def test_dask_local_cluster_equals_local_sweep_row_for_row() -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    import ttmr.dask
+
+    s = ttmr.Sweep.from_toml(SWEEP)
+    local = ttmr.sweep(s)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = ttmr.dask.sweep(client, s, chunk=2)
+            auto = ttmr.dask.sweep(client, s)
+    _same(local, remote)
+    _same(local, auto)
