@@ -1,0 +1,135 @@
+//! Right-hand side per variant and layout, one RK4 step, one control tick with the Kanayama
+//! controller (RK4 step + controller + recording, measured as a 1 s run per 1,000 ticks), one DP5
+//! integration of paper-sharp-turns, full runs of the bundled scenarios, batch throughput.
+//! `cargo bench --bench speed`; numbers and their meaning: docs/performance.md.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use nalgebra::Vector2;
+use ttmr::integrate::rk4_step;
+use ttmr::{scenario, Dynamics, Layout, Model, Scenario, Simulation, State, Vehicle};
+
+fn state_for(model: &Model) -> State {
+    let l = model.layout();
+    let mut y = State::zeros();
+    y[2] = 0.3;
+    for j in 0..l.casters {
+        y[l.first_psi + j] = 0.5 + 0.3 * j as f64;
+    }
+    y[l.v_q()] = 0.5;
+    y[l.omega_q()] = 0.4;
+    y
+}
+
+fn right_hand_side(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rhs");
+    for (layout, dynamics) in [
+        (Layout::FixedCasters, Dynamics::Paper),
+        (Layout::FourCasters, Dynamics::Paper),
+        (Layout::FixedCasters, Dynamics::Exact),
+        (Layout::FourCasters, Dynamics::Exact),
+        (Layout::FourCastersFree, Dynamics::Exact),
+        (Layout::FixedCasters, Dynamics::Kinematic),
+    ] {
+        let model = Model::new(Vehicle::paper(layout), dynamics, true).expect("model");
+        let y = state_for(&model);
+        let input = if dynamics == Dynamics::Kinematic {
+            Vector2::new(0.5, 0.4)
+        } else {
+            Vector2::new(1.0, 1.2)
+        };
+        group.bench_function(format!("{}/{}", dynamics.name(), layout.name()), |b| {
+            b.iter(|| model.state_derivative(black_box(&y), black_box(&input)))
+        });
+    }
+    group.finish();
+}
+
+fn load(name: &str) -> Simulation {
+    let path = format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("scenario file");
+    let (_, simulation) =
+        scenario::load(&text, &path, name, &|p| std::fs::read_to_string(p)).expect("scenario");
+    simulation
+}
+
+fn steps(c: &mut Criterion) {
+    let model =
+        Model::new(Vehicle::paper(Layout::FixedCasters), Dynamics::Paper, true).expect("model");
+    let y = state_for(&model);
+    let tau = Vector2::new(1.0, 1.2);
+    c.bench_function("rk4_step/paper/fixed-casters", |b| {
+        b.iter(|| {
+            let mut f = |_t: f64, s: &State| model.state_derivative(s, &tau);
+            rk4_step(&mut f, 0.0, black_box(&y), 1e-3)
+        })
+    });
+}
+
+fn scenario_text(name: &str) -> String {
+    let path = format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(path).expect("scenario file")
+}
+
+fn simulation_from(text: &str) -> Simulation {
+    Simulation::new(&Scenario::from_toml_str(text).expect("scenario")).expect("simulation")
+}
+
+fn ticks(c: &mut Criterion) {
+    // One control tick = observation + Kanayama + ideal inner loop + one RK4 step (+ stats and a
+    // recorded row every 20 ticks): a 1 s run of paper-sharp-turns is 1,000 ticks.
+    let text = scenario_text("paper-sharp-turns").replace("t_end = 60.0", "t_end = 1.0");
+    let simulation = simulation_from(&text);
+    let mut group = c.benchmark_group("tick");
+    group.throughput(Throughput::Elements(1000));
+    group.bench_function("kanayama-ideal-rk4/paper/four-casters", |b| {
+        b.iter(|| simulation.run().expect("run"))
+    });
+    group.finish();
+    let dopri = scenario_text("paper-sharp-turns").replace(
+        "method = \"rk4\"",
+        "method = \"dopri5\"\nrtol = 1e-6\natol = 1e-8",
+    );
+    let simulation = simulation_from(&dopri);
+    let mut group = c.benchmark_group("dopri5");
+    group.sample_size(10);
+    group.bench_function("paper-sharp-turns-60s", |b| {
+        b.iter(|| simulation.run().expect("run"))
+    });
+    group.finish();
+}
+
+fn batch(c: &mut Criterion) {
+    let text = scenario_text("paper-sharp-turns").replace("t_end = 60.0", "t_end = 5.0");
+    let simulations: Vec<Simulation> = (0..16).map(|_| simulation_from(&text)).collect();
+    let mut group = c.benchmark_group("run_batch");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(simulations.len() as u64));
+    for threads in [1, 2] {
+        group.bench_function(format!("16x5s/threads={threads}"), |b| {
+            b.iter(|| ttmr::sweep::run_batch(&simulations, Some(threads)).expect("pool"))
+        });
+    }
+    group.finish();
+}
+
+fn runs(c: &mut Criterion) {
+    let mut group = c.benchmark_group("run");
+    group.sample_size(10);
+    for name in [
+        "paper-sharp-turns",
+        "paper-circle",
+        "figure-eight",
+        "lane-change",
+        "reverse",
+        "open-loop-torque",
+    ] {
+        let simulation = load(name);
+        group.bench_function(name, |b| b.iter(|| simulation.run().expect("run")));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, right_hand_side, steps, ticks, runs, batch);
+criterion_main!(benches);
