@@ -9,7 +9,7 @@
 //! * [`Dynamics::Kinematic`]: the speeds are prescribed (eq 4 and eqs 12–13 only).
 //!
 //! All variants share one projection (Kane's method): for every body, M̄ += m JᵀJ + I jᵀj and
-//! n̄v += m Jᵀa⁰ + I jᵀα⁰ with J, a⁰ from [`crate::chain`]. The split between M̄, n̄v and τ̄_d is
+//! n̄v += m Jᵀa⁰ + I jᵀα⁰ with J, a⁰ from `crate::chain`. The split between M̄, n̄v and τ̄_d is
 //! the paper's: M̄ and n̄v carry each caster as a point mass at its kingpin, and
 //! τ̄_d(u̇) = ΔM u̇ + Δn is everything the caster wheels add beyond that.
 
@@ -71,6 +71,39 @@ struct CasterSite {
     swivel_friction: f64,
 }
 
+/// A rigid body lumped from point masses and rotors fixed in one frame: mass, centre of mass
+/// (x forward, y left of the frame origin) and yaw inertia about that centre. Kane's terms of the
+/// lump equal the sum of its parts' (the parallel-axis theorem), at a fraction of the cost.
+#[derive(Debug, Clone, Copy, Default)]
+struct RigidBody {
+    mass: f64,
+    com_x: f64,
+    com_y: f64,
+    inertia: f64,
+}
+
+impl RigidBody {
+    /// Lumps parts (mass, x, y, own yaw inertia).
+    fn lump(parts: &[(f64, f64, f64, f64)]) -> Self {
+        let mass: f64 = parts.iter().map(|p| p.0).sum();
+        let (mut com_x, mut com_y) = (0.0, 0.0);
+        if mass > 0.0 {
+            com_x = parts.iter().map(|p| p.0 * p.1).sum::<f64>() / mass;
+            com_y = parts.iter().map(|p| p.0 * p.2).sum::<f64>() / mass;
+        }
+        let inertia = parts
+            .iter()
+            .map(|&(m, x, y, own)| own + m * ((x - com_x).powi(2) + (y - com_y).powi(2)))
+            .sum();
+        RigidBody {
+            mass,
+            com_x,
+            com_y,
+            inertia,
+        }
+    }
+}
+
 /// A vehicle with a choice of dynamics: the object whose [`Model::state_derivative`] integrators
 /// call. Immutable, `Send + Sync`.
 #[derive(Debug, Clone)]
@@ -80,6 +113,10 @@ pub struct Model {
     dynamics: Dynamics,
     swivel_disturbance: bool,
     casters: [CasterSite; MAX_CASTERS],
+    /// Robot body and driving wheels as one rigid body (their yaw inertias included).
+    robot_body: RigidBody,
+    /// Each trailer's body, fixed wheels and kingpin point masses as one rigid body.
+    trailer_bodies: [RigidBody; MAX_TRAILERS],
 }
 
 /// Every term of eq (19) at one state, as plain matrices (for analysis, not the hot path).
@@ -201,12 +238,46 @@ impl Model {
                 index += 1;
             }
         }
+        let robot = &vehicle.robot;
+        let half_track = robot.wheel_separation / 2.0;
+        let robot_body = RigidBody::lump(&[
+            (robot.body_mass, robot.com_offset, 0.0, robot.body_inertia),
+            (robot.wheel_mass, 0.0, half_track, robot.wheel_yaw_inertia),
+            (robot.wheel_mass, 0.0, -half_track, robot.wheel_yaw_inertia),
+        ]);
+        let mut trailer_bodies = [RigidBody::default(); MAX_TRAILERS];
+        for (body, trailer) in trailer_bodies.iter_mut().zip(&vehicle.trailers) {
+            let mut parts = vec![(
+                trailer.body_mass,
+                trailer.com_offset,
+                0.0,
+                trailer.body_inertia,
+            )];
+            if trailer.layout.has_fixed_wheels() {
+                let half = trailer.width / 2.0;
+                for side in [1.0, -1.0] {
+                    parts.push((
+                        trailer.fixed_wheel_mass,
+                        0.0,
+                        side * half,
+                        trailer.fixed_wheel_yaw_inertia,
+                    ));
+                }
+            }
+            // The kingpin point masses of M̄, n̄v (the exact extras come in ΔM, Δn).
+            for (a, b) in trailer.caster_positions() {
+                parts.push((trailer.caster.mass, a, b, 0.0));
+            }
+            *body = RigidBody::lump(&parts);
+        }
         Ok(Model {
             vehicle,
             layout,
             dynamics,
             swivel_disturbance,
             casters,
+            robot_body,
+            trailer_bodies,
         })
     }
 
@@ -360,7 +431,7 @@ impl Model {
                 trailer_velocity = frame.origin.velocity;
             }
             if dynamic {
-                self.add_trailer_bodies(trailer, &frame, &mut terms);
+                self.add_trailer_bodies(i, trailer, &frame, &mut terms);
             }
             let count = trailer.layout.caster_count();
             for j in caster_index..caster_index + count {
@@ -408,7 +479,7 @@ impl Model {
         if !dynamic {
             return swivel_rate;
         }
-        terms.add_point_mass(site.mass, &kingpin);
+        // The kingpin point mass is in the trailer's lumped rigid body.
         let along = kingpin.jacobian.transpose() * heading; // g = J_kᵀ e_Ψ
         let across = kingpin.jacobian.transpose() * normal; // h = J_kᵀ e_Ψ⊥
         let centripetal = site.trail * swivel_rate * swivel_rate; // d Ψ̇²
@@ -446,6 +517,19 @@ impl Model {
         swivel_rate
     }
 
+    fn add_rigid_body<const U: usize>(
+        body: &RigidBody,
+        frame: &FrameMotion<U>,
+        terms: &mut DynamicTerms<U>,
+    ) {
+        terms.add_point_mass(body.mass, &frame.point(body.com_x, body.com_y));
+        terms.add_rotor(
+            body.inertia,
+            &frame.yaw_jacobian,
+            frame.yaw_bias_acceleration,
+        );
+    }
+
     fn add_robot_bodies<const U: usize>(
         &self,
         frame: &FrameMotion<U>,
@@ -453,22 +537,18 @@ impl Model {
         terms: &mut DynamicTerms<U>,
     ) {
         let robot = &self.vehicle.robot;
-        let half_track = robot.wheel_separation / 2.0;
-        terms.add_point_mass(robot.body_mass, &frame.point(robot.com_offset, 0.0));
-        terms.add_point_mass(robot.wheel_mass, &frame.point(0.0, half_track));
-        terms.add_point_mass(robot.wheel_mass, &frame.point(0.0, -half_track));
-        terms.add_rotor(
-            robot.body_inertia + 2.0 * robot.wheel_yaw_inertia,
-            &frame.yaw_jacobian,
-            frame.yaw_bias_acceleration,
-        );
-        // Wheel spin rates (eq 27): φ̇ = (v_q ∓ ω_q w_q/2)/ρ_h; constant rows, so no bias.
-        for side in [1.0, -1.0] {
-            let mut row = RowSVector::<f64, U>::zeros();
-            row[0] = 1.0 / robot.wheel_radius;
-            row[1] = -side * half_track / robot.wheel_radius;
-            terms.add_rotor(robot.wheel_spin_inertia, &row, 0.0);
-            if robot.wheel_friction > 0.0 {
+        Self::add_rigid_body(&self.robot_body, frame, terms);
+        // Wheel spin rates (eq 27): φ̇ = (v_q ∓ ω_q w_q/2)/ρ_h. Constant rows (no bias); the two
+        // wheels' cross terms cancel: 2I_h^y/ρ_h² on v_q, I_h^y w_q²/(2ρ_h²) on ω_q.
+        let (rho, half_track) = (robot.wheel_radius, robot.wheel_separation / 2.0);
+        terms.mass[(0, 0)] += 2.0 * robot.wheel_spin_inertia / (rho * rho);
+        terms.mass[(1, 1)] +=
+            2.0 * robot.wheel_spin_inertia * half_track * half_track / (rho * rho);
+        if robot.wheel_friction > 0.0 {
+            for side in [1.0, -1.0] {
+                let mut row = RowSVector::<f64, U>::zeros();
+                row[0] = 1.0 / rho;
+                row[1] = -side * half_track / rho;
                 let spin_rate = (row * speeds)[0];
                 terms.friction -= row.transpose() * (robot.wheel_friction * spin_rate);
             }
@@ -477,34 +557,25 @@ impl Model {
 
     fn add_trailer_bodies<const U: usize>(
         &self,
+        index: usize,
         trailer: &Trailer,
         frame: &FrameMotion<U>,
         terms: &mut DynamicTerms<U>,
     ) {
-        terms.add_point_mass(trailer.body_mass, &frame.point(trailer.com_offset, 0.0));
-        let mut yaw_inertia = trailer.body_inertia;
-        if trailer.layout.has_fixed_wheels() {
+        Self::add_rigid_body(&self.trailer_bodies[index], frame, terms);
+        if self.dynamics == Dynamics::Exact && trailer.layout.has_fixed_wheels() {
             let half_width = trailer.width / 2.0;
-            yaw_inertia += 2.0 * trailer.fixed_wheel_yaw_inertia;
             for side in [1.0, -1.0] {
+                // Spin rate (v_w · e_n)/ρ_w of each fixed wheel; its derivative with u̇ = 0.
                 let wheel = frame.point(0.0, side * half_width);
-                terms.add_point_mass(trailer.fixed_wheel_mass, &wheel);
-                if self.dynamics == Dynamics::Exact {
-                    // Spin rate (v_w · e_n)/ρ_w; its derivative with u̇ = 0.
-                    let radius = trailer.fixed_wheel_radius;
-                    let row = frame.heading.transpose() * wheel.jacobian / radius;
-                    let bias = (wheel.bias_acceleration.dot(&frame.heading)
-                        + frame.yaw_rate * wheel.velocity.dot(&frame.normal))
-                        / radius;
-                    terms.add_rotor(trailer.fixed_wheel_spin_inertia, &row, bias);
-                }
+                let radius = trailer.fixed_wheel_radius;
+                let row = frame.heading.transpose() * wheel.jacobian / radius;
+                let bias = (wheel.bias_acceleration.dot(&frame.heading)
+                    + frame.yaw_rate * wheel.velocity.dot(&frame.normal))
+                    / radius;
+                terms.add_rotor(trailer.fixed_wheel_spin_inertia, &row, bias);
             }
         }
-        terms.add_rotor(
-            yaw_inertia,
-            &frame.yaw_jacobian,
-            frame.yaw_bias_acceleration,
-        );
     }
 
     /// Checks a state's length against the layout.

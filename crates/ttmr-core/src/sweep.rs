@@ -374,6 +374,11 @@ impl Sweep {
                 }
                 let values = (0..count)
                     .map(|k| {
+                        if k > 0 && k + 1 == count {
+                            // Exactly `last`, not first + (last − first) rounded (0.3 → 0.9
+                            // would end at 0.9000000000000001).
+                            return toml::Value::Float(last);
+                        }
                         let w = if count == 1 {
                             0.0
                         } else {

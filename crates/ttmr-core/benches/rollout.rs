@@ -1,0 +1,99 @@
+//! Cost of one planner rollout — 10 s at 1 kHz (10 000 RK4 steps), a velocity command through
+//! the ideal inner loop, paper model, fixed-casters trailer — against `Simulation::run` of the
+//! equivalent scenario (a 10 s velocity schedule, recording at 50 Hz), and of its swept footprint.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use ttmr_core::footprint::{Body, SweptRegion};
+use ttmr_core::stepper::{Input, Segment, Stepper, Trajectory};
+use ttmr_core::{Scenario, Simulation};
+
+const SCENARIO: &str = r#"
+name = "bench-rollout"
+[vehicle]
+preset = "paper-fixed-casters"
+[model]
+dynamics = "paper"
+[integrator]
+method = "rk4"
+dt = 0.001
+[control]
+type = "velocity-schedule"
+inner = "ideal"
+segments = [
+    { until = 2.0, v = [0.8, 0.0] },
+    { until = 6.0, v = [0.8, 0.4] },
+    { until = 10.0, v = [0.6, -0.3] },
+]
+"#;
+
+fn rollout(c: &mut Criterion) {
+    let scenario: Scenario = toml::from_str(SCENARIO).expect("bench scenario parses");
+    let simulation = Simulation::new(&scenario).expect("bench scenario is valid");
+    let stepper = Stepper::from_scenario(&scenario).expect("stepper from the scenario");
+    let commands: Vec<Segment> = scenario
+        .control
+        .segments
+        .iter()
+        .flatten()
+        .filter_map(|s| {
+            s.v.map(|v| Segment {
+                until: s.until,
+                input: Input::Velocity(v),
+            })
+        })
+        .collect();
+    let start = stepper.state().to_vec();
+    let mut trajectory = Trajectory::new();
+
+    let mut group = c.benchmark_group("rollout-10s-1kHz");
+    group.sample_size(20);
+    group.measurement_time(Duration::from_secs(4));
+    group.warm_up_time(Duration::from_secs(1));
+    group.bench_function("stepper-rollout", |b| {
+        b.iter(|| {
+            stepper
+                .rollout(
+                    black_box(&start),
+                    black_box(&commands),
+                    10.0,
+                    &mut trajectory,
+                )
+                .expect("rollout")
+        })
+    });
+    group.bench_function("simulation-run", |b| {
+        b.iter(|| simulation.run().expect("run"))
+    });
+    group.finish();
+
+    stepper
+        .rollout(&start, &commands, 10.0, &mut trajectory)
+        .expect("rollout");
+    let vehicle = stepper.model().vehicle().clone();
+    let mut sweep = SweptRegion::new();
+    let mut group = c.benchmark_group("sweep-10s");
+    group.sample_size(20);
+    group.measurement_time(Duration::from_secs(3));
+    group.warm_up_time(Duration::from_secs(1));
+    // Hulls every 50 ms (4 cm at 0.8 m/s): 200 hulls.
+    group.bench_function("trailer-hulls-stride-50", |b| {
+        b.iter(|| {
+            sweep
+                .compute(&vehicle, &trajectory, Body::Trailer(0), 50)
+                .expect("sweep")
+        })
+    });
+    sweep
+        .compute(&vehicle, &trajectory, Body::Trailer(0), 50)
+        .expect("sweep");
+    group.bench_function("trailer-area-stride-50", |b| {
+        b.iter(|| black_box(&sweep).area())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, rollout);
+criterion_main!(benches);
