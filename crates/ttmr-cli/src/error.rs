@@ -1,9 +1,10 @@
 //! The one place where failures become a message on stderr and an exit status.
 //!
 //! Exit status: 0 success, 2 bad input (any input error of ttmr-core, an unreadable scenario
-//! or reference file, an output folder that cannot be written; clap's usage errors also exit 2),
-//! 1 simulation failure ([`ttmr_core::Error::Simulation`]). A jackknife is an event of a
-//! successful run, not an error.
+//! or reference file, an output folder that cannot be written, a `--resume` folder of another
+//! sweep; clap's usage errors also exit 2), 1 simulation failure ([`ttmr_core::Error::Simulation`])
+//! or a sweep that started and could not go on. A jackknife is an event of a successful run, not
+//! an error, and a failed run of a sweep is a row of its table.
 
 use std::fmt;
 use std::io::{self, Write};
@@ -12,7 +13,8 @@ use std::process::ExitCode;
 
 /// Exit status of a run whose input was wrong.
 pub const EXIT_BAD_INPUT: u8 = 2;
-/// Exit status of a run whose simulation failed (non-finite state, step-size underflow).
+/// Exit status of a run whose simulation failed (non-finite state, step-size underflow), or of a
+/// sweep whose machinery failed.
 pub const EXIT_SIMULATION_FAILED: u8 = 1;
 
 /// Everything that can stop a `ttmr` command.
@@ -41,6 +43,16 @@ pub enum CliError {
     },
     /// Standard output could not be written (a closed pipe is not reported).
     Stdout(io::Error),
+    /// `ttmr sweep --resume` found a results table it cannot continue.
+    Resume {
+        /// The table (runs.csv).
+        path: PathBuf,
+        /// What does not match.
+        message: String,
+    },
+    /// A sweep that had started could not go on (its threads did not start, or its results
+    /// could not be written); the runs already in runs.csv are kept.
+    SweepStopped(Box<CliError>),
 }
 
 impl From<ttmr_core::Error> for CliError {
@@ -93,6 +105,13 @@ impl fmt::Display for CliError {
                 write!(f, "cannot write {}: {source}", path.display())
             }
             CliError::Stdout(source) => write!(f, "cannot write to standard output: {source}"),
+            CliError::Resume { path, message } => {
+                write!(f, "cannot resume from {}: {message}", path.display())
+            }
+            CliError::SweepStopped(cause) => write!(
+                f,
+                "{cause}\nthe sweep stopped; the runs in runs.csv are kept (continue with --resume)"
+            ),
         }
     }
 }
@@ -102,6 +121,7 @@ impl CliError {
     pub fn exit_status(&self) -> u8 {
         match self {
             CliError::Core { error, .. } if !error.is_input_error() => EXIT_SIMULATION_FAILED,
+            CliError::SweepStopped(_) => EXIT_SIMULATION_FAILED,
             _ => EXIT_BAD_INPUT,
         }
     }

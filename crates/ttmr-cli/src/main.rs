@@ -1,5 +1,6 @@
 //! The `ttmr` command line: a thin shell over ttmr-core that reads TOML scenarios, runs them and
-//! writes trajectory.csv, summary.json and SVG figures (see docs/scenario.md).
+//! writes trajectory.csv, summary.json and SVG figures (see docs/scenario.md), and runs sweeps
+//! into runs.csv (see docs/sweep.md).
 
 mod error;
 mod output;
@@ -8,6 +9,7 @@ mod progress;
 mod report;
 mod resolve;
 mod svg;
+mod sweep;
 mod template;
 
 use std::io::{self, Read, Write};
@@ -40,6 +42,23 @@ enum Command {
         #[arg(long, short, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Run every run of a sweep file in parallel; write runs.csv (one row per run) and sweep.json.
+    Sweep {
+        /// Sweep TOML file (docs/sweep.md).
+        sweep: PathBuf,
+        /// Output folder [default: out/<sweep file stem>/].
+        #[arg(long, short, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Worker threads [default: one per core].
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+        threads: Option<u32>,
+        /// Keep the runs already in DIR/runs.csv and run only the others.
+        #[arg(long)]
+        resume: bool,
+        /// Also write each run's trajectory to DIR/trajectories/run-<i>.csv.
+        #[arg(long)]
+        keep_trajectories: bool,
+    },
     /// Validate a scenario and print it with its defaults filled in.
     Check {
         /// Scenario TOML file, or `-` to read it from standard input.
@@ -58,6 +77,20 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { scenario, out } => run(&scenario, out.as_deref()),
+        Command::Sweep {
+            sweep,
+            out,
+            threads,
+            resume,
+            keep_trajectories,
+        } => sweep::sweep(&sweep::Request {
+            path: &sweep,
+            out: out.as_deref(),
+            threads: threads.map(|n| n as usize),
+            resume,
+            keep_trajectories,
+        })
+        .and_then(|text| print(&text)),
         Command::Check { scenario } => check(&scenario),
         Command::New { preset } => template::template(&preset)
             .map_err(CliError::from)

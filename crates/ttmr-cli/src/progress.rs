@@ -1,7 +1,9 @@
-//! The progress bar of `ttmr run`: shown on a terminal only, and only once a run has taken more
-//! than about a second, so short runs and pipelines stay quiet.
+//! The progress bars of `ttmr run` (simulated time) and `ttmr sweep` (finished runs): shown on a
+//! terminal only, and only once the work has taken more than about a second, so short runs and
+//! pipelines stay quiet.
 
 use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -57,7 +59,7 @@ impl Progress {
                 bar.set_position(position);
                 bar.set_message(message);
             }
-            None => self.bar = Some(new_bar(position, message)),
+            None => self.bar = Some(new_bar(STEPS, RUN_TEMPLATE, position, message)),
         }
     }
 
@@ -69,13 +71,68 @@ impl Progress {
     }
 }
 
-/// A bar whose first frame already shows `position` and `message`.
-fn new_bar(position: u64, message: String) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(Some(STEPS), ProgressDrawTarget::hidden());
-    let style = ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {wide_bar} {percent:>3}%  {msg}  (eta {eta})",
-    )
-    .unwrap_or_else(|_| ProgressStyle::default_bar());
+/// Bar of one run: the position is the fraction of t_end in thousandths.
+const RUN_TEMPLATE: &str =
+    "{spinner} [{elapsed_precise}] {wide_bar} {percent:>3}%  {msg}  (eta {eta})";
+/// Bar of a sweep: the position is the number of runs finished.
+const SWEEP_TEMPLATE: &str =
+    "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} runs  {msg}  (eta {eta})";
+
+/// Progress of a sweep, fed by the worker threads as each run finishes.
+pub struct SweepProgress {
+    started: Instant,
+    /// The bar, drawn nowhere until [`SHOW_AFTER`] has passed (None off a terminal).
+    bar: Option<ProgressBar>,
+    shown: AtomicBool,
+    failed: AtomicU64,
+}
+
+impl SweepProgress {
+    /// Progress over `runs` runs to do now; silent unless stderr is a terminal.
+    pub fn new(runs: usize) -> Self {
+        let bar = std::io::stderr()
+            .is_terminal()
+            .then(|| new_bar(runs as u64, SWEEP_TEMPLATE, 0, String::new()));
+        if let Some(bar) = &bar {
+            bar.set_draw_target(ProgressDrawTarget::hidden());
+        }
+        SweepProgress {
+            started: Instant::now(),
+            bar,
+            shown: AtomicBool::new(false),
+            failed: AtomicU64::new(0),
+        }
+    }
+
+    /// Counts one finished run (`failed`: it ended with an error).
+    pub fn run_finished(&self, failed: bool) {
+        let Some(bar) = &self.bar else {
+            return;
+        };
+        if failed {
+            let failures = self.failed.fetch_add(1, Ordering::Relaxed) + 1;
+            bar.set_message(format!("{failures} failed"));
+        }
+        bar.inc(1);
+        if self.started.elapsed() >= SHOW_AFTER && !self.shown.swap(true, Ordering::Relaxed) {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+            bar.enable_steady_tick(Duration::from_millis(200));
+        }
+    }
+
+    /// Removes the bar, if it was shown.
+    pub fn finish(self) {
+        if let Some(bar) = self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// A bar of `len` steps whose first frame already shows `position` and `message`.
+fn new_bar(len: u64, template: &str, position: u64, message: String) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden());
+    let style =
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar());
     bar.set_style(style);
     bar.set_position(position);
     bar.set_message(message);
