@@ -566,14 +566,7 @@ impl Sweep {
         on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
     ) -> Result<()> {
         use rayon::prelude::*;
-        let mut builder = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = threads {
-            builder = builder.num_threads(n.max(1));
-        }
-        let pool = builder
-            .build()
-            .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))?;
-        pool.install(|| {
+        thread_pool(threads)?.install(|| {
             runs.par_iter().for_each(|&i| {
                 let (row, record) = self.run_recorded(i);
                 on_run(row, record)
@@ -595,14 +588,20 @@ pub fn run_batch(
     threads: Option<usize>,
 ) -> Result<Vec<Result<crate::Record>>> {
     use rayon::prelude::*;
+    Ok(thread_pool(threads)?.install(|| simulations.par_iter().map(|s| s.run()).collect()))
+}
+
+/// A rayon pool of `threads` threads (None: one per core, or RAYON_NUM_THREADS), the one place
+/// every parallel front end gets its threads from.
+#[cfg(feature = "parallel")]
+pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         builder = builder.num_threads(n.max(1));
     }
-    let pool = builder
+    builder
         .build()
-        .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))?;
-    Ok(pool.install(|| simulations.par_iter().map(|s| s.run()).collect()))
+        .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))
 }
 
 impl Sweep {

@@ -65,10 +65,8 @@ pub fn run_batch<'py>(
     let pool = match threads {
         None => None,
         Some(n) if n >= 1 => Some(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n as usize)
-                .build()
-                .map_err(|e| PyRuntimeError::new_err(format!("cannot start {n} threads: {e}")))?,
+            ttmr_core::sweep::thread_pool(Some(n as usize))
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
         ),
         Some(n) => {
             return Err(PyValueError::new_err(format!(
