@@ -1,10 +1,7 @@
 //! The embedding API: stepping and rollouts (bit-identical, allocation-free, thread-safe) and the
 //! footprint (corners at hand-computed poses, swept areas and off-tracking in closed form).
 
-use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
-use std::cell::Cell;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_6, PI};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use nalgebra::Vector2;
@@ -14,50 +11,9 @@ use ttmr_core::scenario::InnerLoop;
 use ttmr_core::stepper::{Input, Segment, Stepper, StepperSettings, Trajectory};
 use ttmr_core::{Dynamics, Error, Layout, Model, Scenario, Simulation, Vehicle};
 
-// ---------------------------------------------------------------------------------------
-// Heap-allocation counter (per thread, so parallel tests do not disturb each other).
-
-struct CountingAlloc;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    static TRACKING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn tracking() -> bool {
-    TRACKING.try_with(Cell::get).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: AllocLayout) -> *mut u8 {
-        if tracking() {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: AllocLayout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: AllocLayout, new_size: usize) -> *mut u8 {
-        if tracking() {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
-
-/// Heap allocations made by this thread while running `body`.
-fn allocations_in(body: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    TRACKING.with(|t| t.set(true));
-    body();
-    TRACKING.with(|t| t.set(false));
-    ALLOCATIONS.load(Ordering::SeqCst) - before
-}
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations_in;
 
 // ---------------------------------------------------------------------------------------
 // Helpers.
