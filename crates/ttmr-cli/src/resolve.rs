@@ -2,14 +2,14 @@
 //!
 //! Filled from the core: the whole vehicle (every robot, trailer and caster key, from the
 //! preset and the overrides), `[model]`, `[integrator]`, `[output]`, `[disturbance]` (plain
-//! structs with defaults), the Kanayama gains, `track` and `inner`, `stop.t_end` and the initial
-//! state the simulation starts from. Kept as written (the core does not expose their defaults
-//! yet): the control limits and inner-loop gains, the reference's optional keys and
-//! `stop.jackknife_angle`; docs/scenario.md lists their defaults.
+//! structs with defaults), the Kanayama gains, `track`, `inner`, the command limits, the
+//! inner-loop gains and torque limit that apply, `stop.t_end`, `stop.jackknife_angle` and the
+//! initial state the simulation starts from. Kept as written: the reference's optional keys
+//! (docs/scenario.md lists their defaults).
 
 use ttmr_core::kanayama::KanayamaGains;
 use ttmr_core::kinematics::poses;
-use ttmr_core::scenario::{ControlKind, InitialSpec, VehicleSpec};
+use ttmr_core::scenario::{ControlKind, InitialSpec, InnerLoop, VehicleSpec};
 use ttmr_core::vehicle::{RobotOverrides, TrailerOverrides};
 use ttmr_core::{Error, Scenario, Simulation};
 
@@ -54,9 +54,35 @@ pub fn resolved(scenario: &Scenario, simulation: &Simulation) -> Result<Scenario
         control.k_theta.get_or_insert(gains.k_theta);
         control.track.get_or_insert_with(Default::default);
     }
+    // The limits and inner-loop settings the run uses, each key only where it applies.
+    let (limits, inner) = (simulation.limits(), simulation.inner_settings());
     if control.kind != ControlKind::TorqueSchedule {
-        control.inner.get_or_insert_with(Default::default);
+        control.inner.get_or_insert(inner.kind);
+        control.max_speed.get_or_insert(limits.max_speed);
+        control.max_yaw_rate.get_or_insert(limits.max_yaw_rate);
+        control
+            .max_wheel_speed
+            .get_or_insert(limits.max_wheel_speed);
+        match inner.kind {
+            InnerLoop::ComputedTorque => {
+                control.bandwidth.get_or_insert(inner.bandwidth);
+                control
+                    .compensate_swivel
+                    .get_or_insert(inner.compensate_swivel);
+            }
+            InnerLoop::Pi => {
+                control.kp.get_or_insert(inner.kp);
+                control.ki.get_or_insert(inner.ki);
+            }
+            InnerLoop::Ideal => {}
+        }
     }
+    if inner.max_torque.is_finite() {
+        control.max_torque.get_or_insert(inner.max_torque);
+    }
+    out.stop
+        .jackknife_angle
+        .get_or_insert(simulation.jackknife_angle());
 
     out.initial = initial(simulation);
     out.stop.t_end = Some(simulation.t_end());

@@ -686,6 +686,21 @@ impl Simulation {
         self.t_end
     }
 
+    /// The command saturation in force (`[control]` limits with their defaults filled).
+    pub fn limits(&self) -> &Limits {
+        &self.controller.limits
+    }
+
+    /// The inner-loop settings in force (`[control]` with its defaults filled).
+    pub fn inner_settings(&self) -> &InnerSettings {
+        &self.controller.inner
+    }
+
+    /// |Δθ| that stops the run with a jackknife event, rad.
+    pub fn jackknife_angle(&self) -> f64 {
+        self.jackknife_angle
+    }
+
     /// The reference, if any.
     pub fn reference(&self) -> Option<&Reference> {
         self.reference.as_ref()
