@@ -4,58 +4,20 @@
 //! Long scenarios are run with a shorter `stop.t_end` (written into a copy of their text) so the
 //! whole file runs in seconds even in debug builds.
 
+mod support;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+use support::{assert_success, read, stderr, stdout, temp_dir, ttmr};
 
 /// The closed-form steady hitch angle on the paper's 23.5 m circle (docs/model.md), rad.
 const PAPER_CIRCLE_HITCH_ANGLE: f64 = -0.053186475;
-
-fn ttmr() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_ttmr"))
-}
-
-/// A fresh, empty folder for one test, removed afterwards unless the test failed.
-struct TempDir(PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl AsRef<Path> for TempDir {
-    fn as_ref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-}
-
-fn temp_dir(test: &str) -> TempDir {
-    let dir = std::env::temp_dir().join(format!("ttmr-cli-{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    TempDir(dir)
-}
 
 fn repo_file(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../..")
         .join(path)
-}
-
-fn read(path: impl AsRef<Path>) -> String {
-    let path = path.as_ref();
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// `text` with `stop.t_end` set to `t_end` (TOML forbids a second `[stop]` table, so the line
@@ -90,24 +52,6 @@ fn run_with_stdin(command: &mut Command, input: &str) -> Output {
         .write_all(input.as_bytes())
         .unwrap();
     child.wait_with_output().unwrap()
-}
-
-fn stdout(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stdout).into_owned()
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
-
-fn assert_success(output: &Output) {
-    assert!(
-        output.status.success(),
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        output.status,
-        stdout(output),
-        stderr(output)
-    );
 }
 
 /// trajectory.csv as (header, columns of numbers; empty cells are NaN).
@@ -149,7 +93,7 @@ fn leftover_temp_files(dir: &Path) -> Vec<String> {
 
 /// Writes `scenario` to a file, runs it, and checks exit status 2, `error:` and every word.
 fn assert_bad_input(test: &str, scenario: &str, words: &[&str]) {
-    let dir = temp_dir(test);
+    let dir = temp_dir("cli", test);
     let path = dir.join("bad.toml");
     std::fs::write(&path, scenario).unwrap();
     let output = ttmr()
@@ -174,7 +118,7 @@ fn assert_bad_input(test: &str, scenario: &str, words: &[&str]) {
 
 #[test]
 fn paper_circle_hitch_angle_settles_at_the_closed_form_value() {
-    let dir = temp_dir("paper-circle");
+    let dir = temp_dir("cli", "paper-circle");
     // 20 s: the hitch angle is within 1e-5 rad of its steady value after 16 s.
     let scenario = dir.join("paper-circle.toml");
     std::fs::write(
@@ -248,7 +192,7 @@ fn paper_circle_hitch_angle_settles_at_the_closed_form_value() {
 #[test]
 fn readme_command_runs_the_sharp_turns_and_says_where_the_results_went() {
     // `ttmr run scenarios/paper-sharp-turns.toml` from a working folder, shortened.
-    let dir = temp_dir("readme");
+    let dir = temp_dir("cli", "readme");
     std::fs::create_dir_all(dir.join("scenarios")).unwrap();
     let bundled = repo_file("scenarios/paper-sharp-turns.toml");
     let bundled = if bundled.exists() {
@@ -299,7 +243,7 @@ fn readme_command_runs_the_sharp_turns_and_says_where_the_results_went() {
 
 #[test]
 fn template_runs_from_stdin_for_every_preset() {
-    let dir = temp_dir("template");
+    let dir = temp_dir("cli", "template");
     let presets: [Option<&str>; 4] = [
         None,
         Some("paper-fixed-casters"),
@@ -342,7 +286,7 @@ fn template_parses_unchanged() {
 
 #[test]
 fn run_from_stdin_without_out_writes_to_out_stdin() {
-    let dir = temp_dir("stdin-default");
+    let dir = temp_dir("cli", "stdin-default");
     let template = stdout(&ttmr().arg("new").output().unwrap());
     let output = run_with_stdin(
         ttmr().current_dir(&dir).args(["run", "-"]),
@@ -355,7 +299,7 @@ fn run_from_stdin_without_out_writes_to_out_stdin() {
 
 #[test]
 fn checked_scenario_runs_as_is_and_gives_the_same_trajectory() {
-    let dir = temp_dir("check");
+    let dir = temp_dir("cli", "check");
     let scenario = dir.join("circle.toml");
     std::fs::write(
         &scenario,
@@ -412,7 +356,7 @@ fn checked_scenario_runs_as_is_and_gives_the_same_trajectory() {
 
 #[test]
 fn checked_chain_with_a_csv_reference_runs_from_stdin() {
-    let dir = temp_dir("check-chain");
+    let dir = temp_dir("cli", "check-chain");
     std::fs::write(
         dir.join("path.csv"),
         "# t, x, y of a gentle curve\nt,x,y\n0,0,0\n1,0.4,0\n2,0.8,0.05\n3,1.2,0.15\n",
@@ -465,7 +409,7 @@ t_end = 1.0
 
 #[test]
 fn kinematic_run_has_no_torques_and_says_so() {
-    let dir = temp_dir("kinematic");
+    let dir = temp_dir("cli", "kinematic");
     let scenario = dir.join("kinematic.toml");
     std::fs::write(
         &scenario,
@@ -489,7 +433,7 @@ fn kinematic_run_has_no_torques_and_says_so() {
 
 #[test]
 fn open_loop_run_has_empty_reference_columns() {
-    let dir = temp_dir("open-loop");
+    let dir = temp_dir("cli", "open-loop");
     let scenario = dir.join("open.toml");
     std::fs::write(
         &scenario,
@@ -516,7 +460,7 @@ fn open_loop_run_has_empty_reference_columns() {
 
 #[test]
 fn jackknife_is_an_event_not_a_failure() {
-    let dir = temp_dir("jackknife");
+    let dir = temp_dir("cli", "jackknife");
     let scenario = dir.join("push.toml");
     // Pushing the trailer backwards with a slight turn folds it.
     std::fs::write(
@@ -616,7 +560,7 @@ fn key_of_another_type_is_bad_input() {
 
 #[test]
 fn missing_file_is_bad_input() {
-    let missing = temp_dir("missing").join("no-such-scenario.toml");
+    let missing = temp_dir("cli", "missing").join("no-such-scenario.toml");
     let output = ttmr().arg("run").arg(&missing).output().unwrap();
     let message = stderr(&output);
     assert_eq!(output.status.code(), Some(2), "{message}");
@@ -641,7 +585,7 @@ fn bad_command_line_is_bad_input() {
 
 #[test]
 fn simulation_failure_exits_1() {
-    let dir = temp_dir("blow-up");
+    let dir = temp_dir("cli", "blow-up");
     let scenario = dir.join("absurd.toml");
     std::fs::write(
         &scenario,
@@ -670,7 +614,7 @@ fn simulation_failure_exits_1() {
 
 #[test]
 fn unwritable_output_folder_is_bad_input() {
-    let dir = temp_dir("unwritable");
+    let dir = temp_dir("cli", "unwritable");
     let file = dir.join("a-file");
     std::fs::write(&file, "not a folder").unwrap();
     let scenario = dir.join("s.toml");
@@ -698,7 +642,7 @@ fn unwritable_output_folder_is_bad_input() {
 
 #[test]
 fn rerun_replaces_every_result_file_and_leaves_no_temp_files() {
-    let dir = temp_dir("rerun");
+    let dir = temp_dir("cli", "rerun");
     let out = dir.join("results");
     for (i, tau) in ["1.0", "2.0"].iter().enumerate() {
         let scenario = dir.join(format!("s{i}.toml"));
@@ -765,7 +709,7 @@ fn fenced_blocks(markdown: &str, language: &str) -> Vec<String> {
 #[test]
 fn every_example_of_the_scenario_doc_runs() {
     let doc = read(repo_file("docs/scenario.md"));
-    let dir = temp_dir("doc-examples");
+    let dir = temp_dir("cli", "doc-examples");
     // The doc's CSV reference example is the file its TOML example names.
     let csv = fenced_blocks(&doc, "csv");
     assert_eq!(csv.len(), 1);

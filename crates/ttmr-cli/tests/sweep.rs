@@ -5,62 +5,12 @@
 //! Every sweep is a short inline scenario (a fraction of a second of simulated time in debug
 //! builds) so the whole file runs in seconds.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+mod support;
+
+use std::path::Path;
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn ttmr() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_ttmr"))
-}
-
-/// A fresh, empty folder for one test, removed afterwards unless the test failed.
-struct TempDir(PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-}
-
-fn temp_dir(test: &str) -> TempDir {
-    let dir = std::env::temp_dir().join(format!("ttmr-sweep-{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    TempDir(dir)
-}
-
-fn read(path: impl AsRef<Path>) -> String {
-    let path = path.as_ref();
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn stdout(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stdout).into_owned()
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
-
-fn assert_success(output: &Output) {
-    assert!(
-        output.status.success(),
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        output.status,
-        stdout(output),
-        stderr(output)
-    );
-}
+use support::{assert_success, read, stderr, stdout, temp_dir, ttmr};
 
 /// An inline base scenario: the paper's fixed-casters trailer on a 5 m circle for `t_end` s.
 fn inline_base(t_end: f64) -> String {
@@ -104,7 +54,7 @@ fn run_column(table: &str) -> Vec<usize> {
 
 #[test]
 fn same_seed_gives_the_same_table_on_one_and_two_threads() {
-    let dir = temp_dir("threads");
+    let dir = temp_dir("sweep", "threads");
     let file = dir.join("study.toml");
     std::fs::write(&file, random_and_grid(3, 0.5)).unwrap();
     let one = dir.join("one");
@@ -143,7 +93,7 @@ fn same_seed_gives_the_same_table_on_one_and_two_threads() {
 
 #[test]
 fn a_killed_sweep_resumes_without_losing_or_repeating_a_run() {
-    let dir = temp_dir("resume");
+    let dir = temp_dir("sweep", "resume");
     let file = dir.join("study.toml");
     // Long enough runs that the kill lands mid-sweep in release builds too.
     let t_end = if cfg!(debug_assertions) { 0.5 } else { 20.0 };
@@ -215,7 +165,7 @@ fn a_killed_sweep_resumes_without_losing_or_repeating_a_run() {
 
 #[test]
 fn resuming_into_another_sweeps_folder_is_bad_input() {
-    let dir = temp_dir("resume-other");
+    let dir = temp_dir("sweep", "resume-other");
     let file = dir.join("study.toml");
     std::fs::write(&file, random_and_grid(1, 0.2)).unwrap();
     let out = dir.join("out");
@@ -252,7 +202,7 @@ fn resuming_into_another_sweeps_folder_is_bad_input() {
 
 #[test]
 fn a_failed_run_is_a_row_with_its_error_and_a_jackknife_is_not_a_failure() {
-    let dir = temp_dir("failures");
+    let dir = temp_dir("sweep", "failures");
     let file = dir.join("study.toml");
     // body mass × jackknife angle: the negative mass fails; the 0.01 rad limit folds at once.
     std::fs::write(
@@ -305,7 +255,7 @@ fn a_failed_run_is_a_row_with_its_error_and_a_jackknife_is_not_a_failure() {
 
 #[test]
 fn an_unknown_key_exits_2_before_any_run() {
-    let dir = temp_dir("unknown-key");
+    let dir = temp_dir("sweep", "unknown-key");
     let file = dir.join("study.toml");
     std::fs::write(
         &file,
@@ -330,7 +280,7 @@ fn an_unknown_key_exits_2_before_any_run() {
 
 #[test]
 fn a_relative_base_is_read_next_to_the_sweep_file_and_its_files_next_to_it() {
-    let dir = temp_dir("base");
+    let dir = temp_dir("sweep", "base");
     for folder in ["studies", "scenarios"] {
         std::fs::create_dir_all(dir.join(folder)).unwrap();
     }
@@ -369,7 +319,7 @@ fn a_relative_base_is_read_next_to_the_sweep_file_and_its_files_next_to_it() {
 
 #[test]
 fn kept_trajectories_are_what_ttmr_run_writes() {
-    let dir = temp_dir("trajectories");
+    let dir = temp_dir("sweep", "trajectories");
     let file = dir.join("study.toml");
     std::fs::write(
         &file,
@@ -429,7 +379,7 @@ fn the_complete_example_of_the_sweep_doc_runs_and_gives_the_header_shown() {
         // 40 runs of 10 s take a while unoptimized: fewer draws, the same file otherwise.
         example = example.replace("samples = 20", "samples = 2");
     }
-    let dir = temp_dir("doc-example");
+    let dir = temp_dir("sweep", "doc-example");
     let file = dir.join("robustness.toml");
     std::fs::write(&file, &example).unwrap();
     let out = dir.join("out/robustness");

@@ -82,6 +82,23 @@ pub fn integrate(
     *stepper.y()
 }
 
+/// Integrates with constant `input` from t = 0 to `t_end` with DP5 at rtol = atol = 1e-12 and
+/// returns the end state (steady-state tests).
+pub fn settle(model: &Model, y0: &State, input: &Vector2<f64>, t_end: f64) -> State {
+    let mut stepper = Dopri5::<STATE_CAPACITY>::new(Dopri5Settings {
+        rtol: 1e-12,
+        atol: 1e-12,
+        dim: model.layout().len(),
+        ..Default::default()
+    })
+    .expect("settings");
+    let mut f = |_t: f64, y: &State| model.state_derivative(y, input);
+    stepper
+        .integrate(&mut f, 0.0, y0, t_end)
+        .expect("integrate")
+        .0
+}
+
 pub fn active(model: &Model, y: &State) -> Vec<f64> {
     y.as_slice()[..model.layout().len()].to_vec()
 }

@@ -273,19 +273,7 @@ fn two_trailer_chain_on_a_steady_circle_matches_the_closed_form_recursion() {
     let radius = 6.0;
     let input = Vector2::new(0.5, 0.5 / radius);
     let y0 = State::zeros();
-    let mut stepper = ttmr_core::integrate::Dopri5::<{ ttmr_core::STATE_CAPACITY }>::new(
-        ttmr_core::integrate::Dopri5Settings {
-            rtol: 1e-12,
-            atol: 1e-12,
-            dim: l.len(),
-            ..Default::default()
-        },
-    )
-    .expect("settings");
-    let mut f = |_t: f64, s: &State| m.state_derivative(s, &input);
-    let (y, _) = stepper
-        .integrate(&mut f, 0.0, &y0, 200.0)
-        .expect("integrate");
+    let y = settle(&m, &y0, &input, 200.0);
     let first = y[l.theta_trailer(0)] - y[3];
     let second = y[l.theta_trailer(1)] - y[l.theta_trailer(0)];
     let r1 = steady_circle_radius_of_n(

@@ -244,24 +244,11 @@ fn steady_circle_hitch_angle_matches_closed_form() {
     assert!((steady_circle_hitch_angle(23.5, 0.5, 0.75) - expected).abs() < 5e-10);
     for layout in LAYOUTS {
         let m = Model::new(Vehicle::paper(layout), Dynamics::Kinematic, true).expect("model");
-        let l = m.layout().clone();
         let speed = 0.5;
         let input = Vector2::new(speed, speed / 23.5);
         let mut y = State::zeros();
         y[2] = 0.2; // start off the steady angle
-        let mut stepper = ttmr_core::integrate::Dopri5::<{ ttmr_core::STATE_CAPACITY }>::new(
-            ttmr_core::integrate::Dopri5Settings {
-                rtol: 1e-12,
-                atol: 1e-12,
-                dim: l.len(),
-                ..Default::default()
-            },
-        )
-        .expect("settings");
-        let mut f = |_t: f64, s: &State| m.state_derivative(s, &input);
-        let (end, _) = stepper
-            .integrate(&mut f, 0.0, &y, 120.0)
-            .expect("integrate");
+        let end = settle(&m, &y, &input, 120.0);
         y = end;
         let hitch = y[2] - y[3];
         println!(
