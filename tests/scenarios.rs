@@ -183,3 +183,38 @@ fn waypoint_paths_are_continuous_with_rounded_corners() {
         previous = s;
     }
 }
+
+#[test]
+fn a_bad_reference_csv_is_reported_with_file_line_and_value() {
+    let text = "[reference]\ntype = \"csv\"\nfile = \"ref.csv\"\n";
+    let load = |csv: &'static str| {
+        scenario::load(text, "s.toml", "s", &move |path| {
+            assert_eq!(path, "ref.csv");
+            Ok(csv.to_string())
+        })
+        .map(|_| ())
+        .unwrap_err()
+        .to_string()
+    };
+    let e = load("t,x,y\n0,0,0\n1,abc,0\n");
+    assert!(
+        e.contains("reference.file") && e.contains("line 3") && e.contains("\"abc\""),
+        "{e}"
+    );
+    let e = load("time,x,y\n0,0,0\n");
+    assert!(e.contains("must name the columns t, x, y"), "{e}");
+    let e = load("t,x,y\n0,0,0\n0,1,0\n");
+    assert!(e.contains("times must increase strictly"), "{e}");
+    let missing = scenario::load(text, "s.toml", "s", &|_| {
+        Err(std::io::Error::other("no such file"))
+    })
+    .map(|_| ())
+    .unwrap_err()
+    .to_string();
+    assert!(
+        missing.contains("s.toml")
+            && missing.contains("ref.csv")
+            && missing.contains("cannot be read"),
+        "{missing}"
+    );
+}
