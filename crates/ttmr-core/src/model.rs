@@ -24,6 +24,8 @@ use crate::trig::sin_cos;
 use crate::vehicle::{Trailer, Vehicle, MAX_TRAILERS};
 use crate::{Error, Result};
 
+mod single;
+
 /// Which dynamics to integrate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -62,6 +64,8 @@ struct CasterSite {
     kingpin_y: f64,
     mass: f64,
     trail: f64,
+    /// 1 / d_cw, 1/m (a product where the hot path would divide).
+    inverse_trail: f64,
     /// I_cw^y / ρ_cw², kg.
     spin_mass: f64,
     /// I_cw^z / d_cw², kg.
@@ -117,6 +121,8 @@ pub struct Model {
     robot_body: RigidBody,
     /// Each trailer's body, fixed wheels and kingpin point masses as one rigid body.
     trailer_bodies: [RigidBody; MAX_TRAILERS],
+    /// Constants of the one-trailer hot path (`model/single.rs`), if it applies.
+    single: Option<single::SingleTrailer>,
 }
 
 /// Every term of eq (19) at one state, as plain matrices (for analysis, not the hot path).
@@ -229,6 +235,7 @@ impl Model {
                     kingpin_y,
                     mass: c.mass,
                     trail: c.trail,
+                    inverse_trail: 1.0 / c.trail,
                     spin_mass: c.spin_inertia / (c.wheel_radius * c.wheel_radius),
                     yaw_mass: c.yaw_inertia / (c.trail * c.trail),
                     rolling_resistance: c.rolling_resistance,
@@ -270,7 +277,7 @@ impl Model {
             }
             *body = RigidBody::lump(&parts);
         }
-        Ok(Model {
+        let mut model = Model {
             vehicle,
             layout,
             dynamics,
@@ -278,7 +285,10 @@ impl Model {
             casters,
             robot_body,
             trailer_bodies,
-        })
+            single: None,
+        };
+        model.single = single::SingleTrailer::of(&model);
+        Ok(model)
     }
 
     /// The vehicle.
@@ -316,7 +326,10 @@ impl Model {
         input: &Vector2<f64>,
     ) -> SVector<f64, N> {
         match self.layout.speeds {
-            2 => self.derivative::<2, N>(state, input),
+            2 => match &self.single {
+                Some(single) => self.single_derivative(single, state, input),
+                None => self.derivative::<2, N>(state, input),
+            },
             3 => self.derivative::<3, N>(state, input),
             4 => self.derivative::<4, N>(state, input),
             5 => self.derivative::<5, N>(state, input),
@@ -329,7 +342,7 @@ impl Model {
         state: &SVector<f64, N>,
         input: &Vector2<f64>,
     ) -> SVector<f64, N> {
-        let eval = self.evaluate::<U, N>(state, input);
+        let eval = self.evaluate_chain::<U, N>(state, input);
         self.derivative_of(&eval, input)
     }
 
@@ -367,7 +380,9 @@ impl Model {
         q
     }
 
-    /// v̇ = (M̄ + ΔM)⁻¹ (B̄τ + friction − n̄v − Δn); NaN if the mass matrix is singular.
+    /// v̇ = (M̄ + ΔM)⁻¹ (B̄τ + friction − n̄v − Δn) (eq 19); NaN unless the mass matrix is
+    /// positive definite.
+    #[inline]
     fn acceleration<const U: usize>(
         &self,
         terms: &DynamicTerms<U>,
@@ -376,15 +391,42 @@ impl Model {
         let rhs =
             self.generalized_input::<U>(torque) + terms.friction - terms.bias - terms.swivel_bias;
         let mass = terms.mass + terms.swivel_mass;
+        if U == 2 {
+            // Cramer's rule, one division (a 2 × 2 Cholesky needs two square roots and four
+            // dependent divisions); positive definite iff m₁₁ > 0 and det > 0 (Sylvester).
+            let (a, b, d) = (mass[(0, 0)], mass[(0, 1)], mass[(1, 1)]);
+            let det = a * d - b * b;
+            let mut v = SVector::<f64, U>::repeat(f64::NAN);
+            if a > 0.0 && det > 0.0 {
+                let inverse = 1.0 / det;
+                v[0] = (d * rhs[0] - b * rhs[1]) * inverse;
+                v[1] = (a * rhs[1] - b * rhs[0]) * inverse;
+            }
+            return v;
+        }
         match mass.cholesky() {
             Some(cholesky) => cholesky.solve(&rhs),
             None => SVector::repeat(f64::NAN),
         }
     }
 
+    /// Kinematics and, unless kinematic, every dynamic term at one state: the one-trailer hot
+    /// path where it applies, else the walk down the chain.
+    #[inline]
+    pub(crate) fn evaluate<const U: usize, const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> Evaluation<U> {
+        match &self.single {
+            Some(single) if U == 2 => self.single_evaluate::<U, N>(single, state, input),
+            _ => self.evaluate_chain::<U, N>(state, input),
+        }
+    }
+
     /// Kinematics of the whole chain and, unless kinematic, every dynamic term, in one pass
     /// down the chain (each sin/cos once).
-    pub(crate) fn evaluate<const U: usize, const N: usize>(
+    pub(crate) fn evaluate_chain<const U: usize, const N: usize>(
         &self,
         state: &SVector<f64, N>,
         input: &Vector2<f64>,

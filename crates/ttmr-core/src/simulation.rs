@@ -718,12 +718,18 @@ impl Simulation {
 
     /// Runs, calling `progress(t)` after every control tick.
     pub fn run_with_progress(&self, progress: &mut dyn FnMut(f64)) -> Result<Record> {
-        match self.plant.layout().speeds {
-            2 => self.run_u::<2>(progress),
-            3 => self.run_u::<3>(progress),
-            4 => self.run_u::<4>(progress),
-            5 => self.run_u::<5>(progress),
-            _ => self.run_u::<6>(progress),
+        // The state vector sized to the layout for the one-trailer layouts (8, 10 and 11
+        // components: the integrators' vector arithmetic is a third of the 29-slot capacity's).
+        let layout = self.plant.layout();
+        match (layout.speeds, layout.len()) {
+            (2, 8) => self.run_u::<2, 8>(progress),
+            (2, 10) => self.run_u::<2, 10>(progress),
+            (3, 11) => self.run_u::<3, 11>(progress),
+            (2, _) => self.run_u::<2, STATE_CAPACITY>(progress),
+            (3, _) => self.run_u::<3, STATE_CAPACITY>(progress),
+            (4, _) => self.run_u::<4, STATE_CAPACITY>(progress),
+            (5, _) => self.run_u::<5, STATE_CAPACITY>(progress),
+            _ => self.run_u::<6, STATE_CAPACITY>(progress),
         }
     }
 
@@ -781,7 +787,10 @@ impl Simulation {
         c
     }
 
-    fn run_u<const U: usize>(&self, progress: &mut dyn FnMut(f64)) -> Result<Record> {
+    fn run_u<const U: usize, const N: usize>(
+        &self,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Record> {
         let wall = Instant::now();
         let layout = self.plant.layout().clone();
         let dim = layout.len();
@@ -796,7 +805,7 @@ impl Simulation {
         let mut stats = Stats::default();
         let mut noise = Noise::new(self.noise_seed);
         let mut dopri = match self.method {
-            Method::Dopri5 => Some(Dopri5::<STATE_CAPACITY>::new(Dopri5Settings {
+            Method::Dopri5 => Some(Dopri5::<N>::new(Dopri5Settings {
                 rtol: self.rtol,
                 atol: self.atol,
                 h_max: self.dt,
@@ -805,7 +814,7 @@ impl Simulation {
             })?),
             Method::Rk4 => None,
         };
-        let mut y = self.initial;
+        let mut y = SVector::<f64, N>::from_fn(|i, _| self.initial[i]);
         let mut t = 0.0;
         let mut tick: u64 = 0;
         let mut evaluations: u64 = 0;
@@ -815,9 +824,7 @@ impl Simulation {
             let h = (self.t_end - t).min(self.dt);
             let last = h <= self.dt * 1e-9;
             // Observe.
-            let plant_eval = self
-                .plant
-                .evaluate::<U, STATE_CAPACITY>(&y, &Vector2::zeros());
+            let plant_eval = self.plant.evaluate::<U, N>(&y, &Vector2::zeros());
             let reference = self.reference.as_ref().map(|r| r.sample(t));
             let poses = TrackedPoses {
                 robot: [
@@ -852,7 +859,7 @@ impl Simulation {
                     } else {
                         let model_eval = self
                             .controller_model
-                            .evaluate::<U, STATE_CAPACITY>(&y, &Vector2::zeros());
+                            .evaluate::<U, N>(&y, &Vector2::zeros());
                         controller.inner_loop::<U>(command, &model_eval.speeds, &model_eval.terms)
                     }
                 }
@@ -900,13 +907,13 @@ impl Simulation {
             }
             // Integrate one control period.
             let plant = &self.plant;
-            let mut rhs = |_: f64, s: &State| plant.state_derivative(s, &input);
+            let mut rhs = |_: f64, s: &SVector<f64, N>| plant.state_derivative(s, &input);
             let t_next = if tick + 1 == (self.t_end / self.dt).ceil() as u64 {
                 self.t_end
             } else {
                 t + h
             };
-            let mut event: Option<(f64, State)> = None;
+            let mut event: Option<(f64, SVector<f64, N>)> = None;
             match &mut dopri {
                 None => {
                     // The observation at the tick start is the first stage (same state; its
@@ -964,9 +971,7 @@ impl Simulation {
                 });
                 y = y_event;
                 t = t_event;
-                let eval = self
-                    .plant
-                    .evaluate::<U, STATE_CAPACITY>(&y, &Vector2::zeros());
+                let eval = self.plant.evaluate::<U, N>(&y, &Vector2::zeros());
                 let reference = self.reference.as_ref().map(|r| r.sample(t));
                 stats.max_hitch = stats.max_hitch.max(max_abs_hitch(&y, &layout));
                 self.push_row(
@@ -1009,18 +1014,23 @@ impl Simulation {
     }
 
     /// Fraction of the step at which max |Δθ| crosses the jackknife limit (linear), if it does.
-    fn crossing(&self, before: &State, after: &State, layout: &crate::StateLayout) -> Option<f64> {
+    fn crossing<const N: usize>(
+        &self,
+        before: &SVector<f64, N>,
+        after: &SVector<f64, N>,
+        layout: &crate::StateLayout,
+    ) -> Option<f64> {
         let g0 = max_abs_hitch(before, layout) - self.jackknife_angle;
         let g1 = max_abs_hitch(after, layout) - self.jackknife_angle;
         (g0 < 0.0 && g1 >= 0.0).then(|| g0 / (g0 - g1))
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn push_row<const U: usize>(
+    fn push_row<const U: usize, const N: usize>(
         &self,
         data: &mut [Vec<f64>],
         t: f64,
-        y: &State,
+        y: &SVector<f64, N>,
         robot_position: &Vector2<f64>,
         torque: &Vector2<f64>,
         tau_d: &SVector<f64, U>,
@@ -1078,12 +1088,12 @@ impl Simulation {
 }
 
 /// Largest |hitch angle| over the chain.
-fn max_abs_hitch(y: &State, layout: &crate::StateLayout) -> f64 {
+fn max_abs_hitch<const N: usize>(y: &SVector<f64, N>, layout: &crate::StateLayout) -> f64 {
     worst_hitch(y, layout).1.abs()
 }
 
 /// (1-based trailer index, hitch angle) of the largest |hitch angle|.
-fn worst_hitch(y: &State, layout: &crate::StateLayout) -> (usize, f64) {
+fn worst_hitch<const N: usize>(y: &SVector<f64, N>, layout: &crate::StateLayout) -> (usize, f64) {
     let mut previous = y[THETA_Q];
     let mut worst = (1, 0.0_f64);
     for i in 0..layout.trailers {
@@ -1146,9 +1156,9 @@ struct Stats {
 
 impl Stats {
     #[allow(clippy::too_many_arguments)]
-    fn observe<const U: usize>(
+    fn observe<const U: usize, const N: usize>(
         &mut self,
-        y: &State,
+        y: &SVector<f64, N>,
         layout: &crate::StateLayout,
         torque: &Vector2<f64>,
         tau_d: &SVector<f64, U>,

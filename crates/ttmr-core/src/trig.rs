@@ -12,6 +12,10 @@ const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
 const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
 /// Largest |x| reduced here (k < 2¹⁹ keeps k·PIO2_i exact).
 const REDUCTION_LIMIT: f64 = 823_549.6;
+/// 1.5·2⁵²: adding and subtracting it rounds to the nearest integer (ties to even) without a
+/// call to `round` (no SSE4.1 in the baseline x86-64 target); its low mantissa bits are then
+/// that integer (FreeBSD e_rem_pio2.c's `toint`).
+const TO_INTEGER: f64 = 6_755_399_441_055_744.0;
 
 const S1: f64 = -1.666_666_666_666_663_243_48e-1;
 const S2: f64 = 8.333_333_333_322_489_461_24e-3;
@@ -54,10 +58,11 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() <= std::f64::consts::FRAC_PI_4 {
         return (kernel_sin(x), kernel_cos(x));
     }
-    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    let shifted = x * std::f64::consts::FRAC_2_PI + TO_INTEGER;
+    let k = shifted - TO_INTEGER;
     let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
     let (s, c) = (kernel_sin(r), kernel_cos(r));
-    match (k as i64) & 3 {
+    match shifted.to_bits() & 3 {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),

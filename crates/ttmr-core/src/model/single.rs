@@ -1,0 +1,471 @@
+//! The hot path for the common vehicle: one trailer whose axle point n does not slip sideways
+//! (layouts `fixed-casters` and `four-casters`, U = 2 speeds [v_q, ω_q]).
+//!
+//! Kane's projection of [`super`] done by hand in the trailer basis (e_n, e_n⊥): every vector
+//! below is a world vector written in that basis, so only the hitch angle φ = θ_q − θ_n and the
+//! caster angles β_i = Ψ_i − θ_n enter (sin/cos of each once), n's Jacobian has a zero lateral
+//! row (eq 4), and the robot's terms are constants. Same equations, same split into M̄, n̄v
+//! (eqs 28, 30) and τ̄_d (eqs 21–23 corrected, or the exact ΔM, Δn) as the general chain walk,
+//! which the tests below check it against for every variant, layout and friction setting.
+
+use nalgebra::{Matrix2, SVector, Vector2};
+
+use super::{CasterSite, DynamicTerms, Dynamics, Evaluation, Model, COULOMB_SMOOTHING_SPEED};
+use crate::state::{THETA_N, THETA_Q, X_N, Y_N};
+use crate::trig::sin_cos;
+use crate::vehicle::MAX_TRAILERS;
+
+/// Constants of the one-trailer hot path, precomputed by [`Model::new`].
+#[derive(Debug, Clone, Copy)]
+pub(super) struct SingleTrailer {
+    /// Robot side of M̄ (eq 28): lumped body, driving-wheel spin (eq 27); constant.
+    robot_mass: Matrix2<f64>,
+    /// Robot lumped body: mass, centre of mass (x, y) from q in the robot frame.
+    robot_body: (f64, f64, f64),
+    /// Driving-wheel viscous friction, diagonal in (v_q, ω_q): −(2/ρ_h², w_q²/(2ρ_h²)) c_h.
+    wheel_friction: (f64, f64),
+    /// r_qp, m.
+    hitch_offset: f64,
+    /// r_pn, m.
+    hitch_to_axle: f64,
+    /// 1 / r_pn, 1/m.
+    inverse_hitch_to_axle: f64,
+    /// Trailer lumped body: mass, centre of mass (x, y) from n, yaw inertia about it.
+    trailer_body: (f64, f64, f64, f64),
+    /// Exact model's fixed-wheel spin: (lateral offset w_n/2, radius ρ_w, spin inertia), if any.
+    fixed_wheels: Option<(f64, f64, f64)>,
+    /// Number of casters (2 or 4).
+    casters: usize,
+}
+
+/// Motion of a trailer-fixed point, trailer basis: rows of J = ∂v/∂u along e_n and e_n⊥,
+/// velocity and velocity-product acceleration a⁰ = J̇u.
+#[derive(Clone, Copy)]
+struct Point {
+    along: Vector2<f64>,
+    across: Vector2<f64>,
+    velocity: Vector2<f64>,
+    bias: Vector2<f64>,
+}
+
+/// Trailer frame motion, trailer basis (eq 4): n moves along e_n at `speed`; θ̇_n = j·u.
+#[derive(Clone, Copy)]
+struct Frame {
+    /// Row of ∂v_n/∂u along e_n (the lateral row is zero).
+    along: Vector2<f64>,
+    speed: f64,
+    bias: Vector2<f64>,
+    yaw_rate: f64,
+    yaw_row: Vector2<f64>,
+    yaw_bias: f64,
+}
+
+impl Frame {
+    #[inline(always)]
+    fn point(&self, x: f64, y: f64) -> Point {
+        let w = self.yaw_rate;
+        Point {
+            along: self.along - self.yaw_row * y,
+            across: self.yaw_row * x,
+            velocity: Vector2::new(self.speed - y * w, x * w),
+            bias: Vector2::new(
+                self.bias.x - y * self.yaw_bias - x * w * w,
+                self.bias.y + x * self.yaw_bias - y * w * w,
+            ),
+        }
+    }
+}
+
+/// What the hot path computes at one state (trailer basis where a vector).
+pub(super) struct SingleEvaluation {
+    /// Forward speed of n, m/s.
+    speed: f64,
+    /// θ̇_n, rad/s.
+    yaw_rate: f64,
+    /// Ψ̇ of each caster.
+    psi_dot: [f64; 4],
+    terms: DynamicTerms<2>,
+}
+
+impl SingleTrailer {
+    /// The constants for `model` if its vehicle is one trailer with no lateral slip at n.
+    pub(super) fn of(model: &Model) -> Option<Self> {
+        let vehicle = &model.vehicle;
+        let [trailer] = vehicle.trailers.as_slice() else {
+            return None;
+        };
+        if !trailer.layout.constrains_lateral_slip_at_n() {
+            return None;
+        }
+        let robot = &vehicle.robot;
+        let body = &model.robot_body;
+        let (rho, half_track) = (robot.wheel_radius, robot.wheel_separation / 2.0);
+        let spin = robot.wheel_spin_inertia / (rho * rho);
+        // m JᵀJ + I jᵀj of the lumped robot body, J = [[1, −y], [0, x]] in the robot basis.
+        let robot_mass = Matrix2::new(
+            body.mass + 2.0 * spin,
+            -body.mass * body.com_y,
+            -body.mass * body.com_y,
+            body.mass * (body.com_x * body.com_x + body.com_y * body.com_y)
+                + body.inertia
+                + 2.0 * spin * half_track * half_track,
+        );
+        let t = &model.trailer_bodies[0];
+        let fixed_wheels = (model.dynamics == Dynamics::Exact && trailer.layout.has_fixed_wheels())
+            .then_some((
+                trailer.width / 2.0,
+                trailer.fixed_wheel_radius,
+                trailer.fixed_wheel_spin_inertia,
+            ));
+        Some(SingleTrailer {
+            robot_mass,
+            robot_body: (body.mass, body.com_x, body.com_y),
+            wheel_friction: (
+                -2.0 * robot.wheel_friction / (rho * rho),
+                -2.0 * robot.wheel_friction * half_track * half_track / (rho * rho),
+            ),
+            hitch_offset: robot.hitch_offset,
+            hitch_to_axle: trailer.hitch_to_axle,
+            inverse_hitch_to_axle: 1.0 / trailer.hitch_to_axle,
+            trailer_body: (t.mass, t.com_x, t.com_y, t.inertia),
+            fixed_wheels,
+            casters: trailer.layout.caster_count(),
+        })
+    }
+}
+
+/// m JᵀJ and m Jᵀa⁰ of a point mass (rows `along`, `across`).
+#[inline(always)]
+fn add_point_mass(terms: &mut DynamicTerms<2>, mass: f64, p: &Point) {
+    terms.mass += (p.along * p.along.transpose() + p.across * p.across.transpose()) * mass;
+    terms.bias += (p.along * p.bias.x + p.across * p.bias.y) * mass;
+}
+
+/// I jᵀj and I jᵀα⁰ of a rotor with rate row j.
+#[inline(always)]
+fn add_rotor(terms: &mut DynamicTerms<2>, inertia: f64, row: &Vector2<f64>, bias: f64) {
+    terms.mass += row * row.transpose() * inertia;
+    terms.bias += row * (inertia * bias);
+}
+
+impl Model {
+    /// Kinematics (eqs 4, 11–13) and, unless kinematic, M̄, n̄v, ΔM, Δn and friction of the
+    /// one-trailer vehicle at speeds u = [v_q, ω_q] (eq 19 terms, trailer basis).
+    #[inline(always)]
+    fn single_evaluation<const N: usize>(
+        &self,
+        single: &SingleTrailer,
+        state: &SVector<f64, N>,
+        speeds: &Vector2<f64>,
+        phi: (f64, f64),
+    ) -> SingleEvaluation {
+        let (v, w) = (speeds.x, speeds.y);
+        let (s, c) = phi;
+        let (r, length) = (single.hitch_offset, single.hitch_to_axle);
+        let inverse_length = single.inverse_hitch_to_axle;
+        // Hitch p = q − r_qp e_q: v_p = v e_q − r_qp ω e_q⊥, a⁰_p = vω e_q⊥ + r_qp ω² e_q.
+        let hitch_along = Vector2::new(c, r * s);
+        let hitch_across = Vector2::new(s, -r * c);
+        let speed = hitch_along.dot(speeds);
+        let lateral = hitch_across.dot(speeds);
+        let hitch_bias = Vector2::new(-v * w * s + r * w * w * c, v * w * c + r * w * w * s);
+        // Eq 4: no lateral slip at n, θ̇_n = (v_p · e_n⊥)/r_pn; n moves along e_n.
+        let yaw_rate = lateral * inverse_length;
+        let frame = Frame {
+            along: hitch_along,
+            speed,
+            bias: Vector2::new(
+                hitch_bias.x + length * yaw_rate * yaw_rate,
+                yaw_rate * speed,
+            ),
+            yaw_rate,
+            yaw_row: hitch_across * inverse_length,
+            yaw_bias: (hitch_bias.y - yaw_rate * speed) * inverse_length,
+        };
+        let dynamic = self.dynamics != Dynamics::Kinematic;
+        let mut terms = DynamicTerms::zero();
+        if dynamic {
+            // Robot: constant M̄ part; m Jᵀa⁰ with a⁰ = (−ω² x, vω − ω² y) in the robot basis.
+            let (m, x, y) = single.robot_body;
+            let ax = -w * w * x;
+            let ay = v * w - w * w * y;
+            terms.mass = single.robot_mass;
+            terms.bias = Vector2::new(m * ax, m * (x * ay - y * ax));
+            terms.friction = Vector2::new(single.wheel_friction.0 * v, single.wheel_friction.1 * w);
+            let (m, x, y, inertia) = single.trailer_body;
+            add_point_mass(&mut terms, m, &frame.point(x, y));
+            add_rotor(&mut terms, inertia, &frame.yaw_row, frame.yaw_bias);
+            if let Some((half_width, radius, spin_inertia)) = single.fixed_wheels {
+                for side in [1.0, -1.0] {
+                    // Spin rate (v_w · e_n)/ρ_w; its derivative with u̇ = 0.
+                    let wheel = frame.point(0.0, side * half_width);
+                    let row = wheel.along / radius;
+                    let bias = (wheel.bias.x + yaw_rate * wheel.velocity.y) / radius;
+                    add_rotor(&mut terms, spin_inertia, &row, bias);
+                }
+            }
+        }
+        let mut psi_dot = [0.0; 4];
+        for (j, rate) in psi_dot.iter_mut().enumerate().take(single.casters) {
+            let beta = sin_cos(state[self.layout.first_psi + j] - state[THETA_N]);
+            *rate = self.single_caster(&self.casters[j], &frame, beta, dynamic, &mut terms);
+        }
+        SingleEvaluation {
+            speed,
+            yaw_rate,
+            psi_dot,
+            terms,
+        }
+    }
+
+    /// Swivel rate of one caster (eqs 11–13) and its terms, trailer basis; β = Ψ − θ_n.
+    #[inline(always)]
+    fn single_caster(
+        &self,
+        site: &CasterSite,
+        frame: &Frame,
+        beta: (f64, f64),
+        dynamic: bool,
+        terms: &mut DynamicTerms<2>,
+    ) -> f64 {
+        let kingpin = frame.point(site.kingpin_x, site.kingpin_y);
+        let (sin_beta, cos_beta) = beta;
+        let heading = Vector2::new(cos_beta, sin_beta);
+        let normal = Vector2::new(-sin_beta, cos_beta);
+        let rolling_speed = kingpin.velocity.dot(&heading);
+        let swivel_rate = kingpin.velocity.dot(&normal) * site.inverse_trail;
+        if !dynamic {
+            return swivel_rate;
+        }
+        let along = kingpin.along * cos_beta + kingpin.across * sin_beta; // g = J_kᵀ e_Ψ
+        let across = kingpin.across * cos_beta - kingpin.along * sin_beta; // h = J_kᵀ e_Ψ⊥
+        let centripetal = site.trail * swivel_rate * swivel_rate;
+        if self.swivel_disturbance {
+            if self.dynamics == Dynamics::Exact {
+                let along_acceleration = kingpin.bias.dot(&heading) + centripetal;
+                let across_acceleration = kingpin.bias.dot(&normal);
+                let yaw_excess = site.yaw_mass - site.mass;
+                terms.swivel_mass += along * along.transpose() * site.spin_mass
+                    + across * across.transpose() * yaw_excess;
+                terms.swivel_bias += along
+                    * (site.mass * centripetal + site.spin_mass * along_acceleration)
+                    + across
+                        * (yaw_excess * across_acceleration
+                            - site.yaw_mass * swivel_rate * rolling_speed);
+            } else {
+                terms.swivel_bias += along * (site.mass * centripetal);
+            }
+        }
+        if site.rolling_resistance > 0.0 || site.rolling_resistance_coulomb > 0.0 {
+            let resistance = site.rolling_resistance * rolling_speed
+                + site.rolling_resistance_coulomb
+                    * (rolling_speed / COULOMB_SMOOTHING_SPEED).tanh();
+            terms.friction -= along * resistance;
+        }
+        if site.swivel_friction > 0.0 {
+            let relative_rate = swivel_rate - frame.yaw_rate;
+            let relative_row = across * site.inverse_trail - frame.yaw_row;
+            terms.friction -= relative_row * (site.swivel_friction * relative_rate);
+        }
+        swivel_rate
+    }
+
+    /// The speeds the state or, for kinematic runs, the input prescribes.
+    #[inline(always)]
+    fn single_speeds<const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> Vector2<f64> {
+        if self.dynamics == Dynamics::Kinematic {
+            *input
+        } else {
+            let first = self.layout.first_speed;
+            Vector2::new(state[first], state[first + 1])
+        }
+    }
+
+    /// [`Model::state_derivative`] on the one-trailer hot path.
+    #[inline]
+    pub(super) fn single_derivative<const N: usize>(
+        &self,
+        single: &SingleTrailer,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> SVector<f64, N> {
+        let speeds = self.single_speeds(state, input);
+        let phi = sin_cos(state[THETA_Q] - state[THETA_N]);
+        let eval = self.single_evaluation(single, state, &speeds, phi);
+        let (sin_n, cos_n) = sin_cos(state[THETA_N]);
+        let layout = &self.layout;
+        let mut derivative = SVector::<f64, N>::zeros();
+        derivative[X_N] = eval.speed * cos_n;
+        derivative[Y_N] = eval.speed * sin_n;
+        derivative[THETA_N] = eval.yaw_rate;
+        derivative[THETA_Q] = speeds.y;
+        for j in 0..single.casters {
+            derivative[layout.first_psi + j] = eval.psi_dot[j];
+        }
+        if self.dynamics != Dynamics::Kinematic {
+            let acceleration = self.acceleration::<2>(&eval.terms, input);
+            derivative[layout.first_speed] = acceleration.x;
+            derivative[layout.first_speed + 1] = acceleration.y;
+        }
+        derivative
+    }
+
+    /// [`Model::evaluate`] on the one-trailer hot path (world position of q and velocity of n
+    /// rotated out of the trailer basis).
+    #[inline]
+    pub(super) fn single_evaluate<const U: usize, const N: usize>(
+        &self,
+        single: &SingleTrailer,
+        state: &SVector<f64, N>,
+        input: &Vector2<f64>,
+    ) -> Evaluation<U> {
+        let speeds = self.single_speeds(state, input);
+        let phi = sin_cos(state[THETA_Q] - state[THETA_N]);
+        let eval = self.single_evaluation(single, state, &speeds, phi);
+        let (sin_n, cos_n) = sin_cos(state[THETA_N]);
+        // e_q = cos φ e_n + sin φ e_n⊥; q = n + r_pn e_n + r_qp e_q.
+        let (sin_q, cos_q) = (sin_n * phi.1 + cos_n * phi.0, cos_n * phi.1 - sin_n * phi.0);
+        let robot_position = Vector2::new(
+            state[X_N] + single.hitch_to_axle * cos_n + single.hitch_offset * cos_q,
+            state[Y_N] + single.hitch_to_axle * sin_n + single.hitch_offset * sin_q,
+        );
+        let mut yaw_rates = [0.0; MAX_TRAILERS];
+        yaw_rates[0] = eval.yaw_rate;
+        let mut psi_dot = [0.0; super::MAX_CASTERS];
+        psi_dot[..4].copy_from_slice(&eval.psi_dot);
+        let mut general_speeds = SVector::<f64, U>::zeros();
+        general_speeds[0] = speeds.x;
+        general_speeds[1] = speeds.y;
+        Evaluation {
+            speeds: general_speeds,
+            robot_position,
+            trailer_velocity: Vector2::new(eval.speed * cos_n, eval.speed * sin_n),
+            yaw_rates,
+            psi_dot,
+            terms: eval.terms.widen(),
+        }
+    }
+}
+
+impl DynamicTerms<2> {
+    /// The same terms as U × U (U = 2 on the one-trailer path, where this is a copy).
+    fn widen<const U: usize>(&self) -> DynamicTerms<U> {
+        let mut wide = DynamicTerms::<U>::zero();
+        for a in 0..2 {
+            wide.bias[a] = self.bias[a];
+            wide.swivel_bias[a] = self.swivel_bias[a];
+            wide.friction[a] = self.friction[a];
+            for b in 0..2 {
+                wide.mass[(a, b)] = self.mass[(a, b)];
+                wide.swivel_mass[(a, b)] = self.swivel_mass[(a, b)];
+            }
+        }
+        wide
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector2;
+
+    use crate::state::State;
+    use crate::vehicle::{Layout, Vehicle};
+    use crate::{Dynamics, Model};
+
+    /// Deterministic pseudo-random numbers in [lo, hi).
+    struct Lcg(u64);
+    impl Lcg {
+        fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    fn vehicle(layout: Layout, rng: &mut Lcg, friction: bool) -> Vehicle {
+        let mut v = Vehicle::paper(layout);
+        let r = &mut v.robot;
+        r.hitch_offset = rng.uniform(0.1, 0.8);
+        r.com_offset = rng.uniform(-0.2, 0.2);
+        r.body_mass = rng.uniform(5.0, 40.0);
+        r.wheel_spin_inertia = rng.uniform(0.0, 0.05);
+        let t = &mut v.trailers[0];
+        t.hitch_to_axle = rng.uniform(0.3, 1.2);
+        t.com_offset = rng.uniform(-0.3, 0.6);
+        t.body_mass = rng.uniform(5.0, 60.0);
+        t.caster.mass = rng.uniform(0.1, 3.0);
+        t.caster.trail = rng.uniform(0.02, 0.1);
+        if friction {
+            r.wheel_friction = 0.3;
+            t.caster.rolling_resistance = 2.0;
+            t.caster.rolling_resistance_coulomb = 0.5;
+            t.caster.swivel_friction = 0.05;
+        }
+        v
+    }
+
+    /// The hot path equals the general chain walk (state derivative and every evaluated term)
+    /// for each variant, layout, swivel switch and friction setting, at random states.
+    #[test]
+    fn one_trailer_path_matches_the_general_chain_walk() {
+        let mut rng = Lcg(7);
+        let mut worst: f64 = 0.0;
+        for layout in [Layout::FixedCasters, Layout::FourCasters] {
+            for dynamics in [Dynamics::Paper, Dynamics::Exact, Dynamics::Kinematic] {
+                for swivel in [true, false] {
+                    for friction in [false, true] {
+                        for _ in 0..40 {
+                            let vehicle = vehicle(layout, &mut rng, friction);
+                            let model = Model::new(vehicle, dynamics, swivel).expect("model");
+                            let single = model.single.expect("one-trailer path");
+                            let l = model.layout().clone();
+                            let mut y = State::zeros();
+                            for k in 0..l.len() {
+                                y[k] = rng.uniform(-3.0, 3.0);
+                            }
+                            let input =
+                                Vector2::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
+                            let fast = model.single_derivative(&single, &y, &input);
+                            let general =
+                                model.derivative::<2, { crate::STATE_CAPACITY }>(&y, &input);
+                            let scale = general.amax().max(1.0);
+                            worst = worst.max((fast - general).amax() / scale);
+                            let a = model.single_evaluate::<2, { crate::STATE_CAPACITY }>(
+                                &single, &y, &input,
+                            );
+                            let b =
+                                model.evaluate_chain::<2, { crate::STATE_CAPACITY }>(&y, &input);
+                            let t = (&a.terms, &b.terms);
+                            let differences = [
+                                (t.0.mass - t.1.mass).amax() / t.1.mass.amax().max(1.0),
+                                (t.0.bias - t.1.bias).amax() / t.1.bias.amax().max(1.0),
+                                (t.0.swivel_mass - t.1.swivel_mass).amax(),
+                                (t.0.swivel_bias - t.1.swivel_bias).amax()
+                                    / t.1.swivel_bias.amax().max(1.0),
+                                (t.0.friction - t.1.friction).amax(),
+                                (a.robot_position - b.robot_position).amax(),
+                                (a.trailer_velocity - b.trailer_velocity).amax(),
+                                (a.yaw_rates[0] - b.yaw_rates[0]).abs(),
+                                (a.speeds - b.speeds).amax(),
+                            ];
+                            for d in differences {
+                                worst = worst.max(d);
+                            }
+                            for j in 0..l.casters {
+                                let scale = b.psi_dot[j].abs().max(1.0);
+                                worst = worst.max((a.psi_dot[j] - b.psi_dot[j]).abs() / scale);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(worst < 1e-12, "largest relative difference {worst:e}");
+    }
+}
