@@ -91,6 +91,8 @@ pub struct Path {
     starts: Vec<f64>,
     total: f64,
     closed: bool,
+    /// Heading change over one lap, rad (added per lap of a closed path).
+    lap_turn: f64,
 }
 
 impl Path {
@@ -101,11 +103,21 @@ impl Path {
             starts.push(total);
             total += s.length();
         }
+        let lap_turn = segments
+            .iter()
+            .map(|s| match *s {
+                Segment::Arc {
+                    curvature, length, ..
+                } => curvature * length,
+                Segment::Line { .. } => 0.0,
+            })
+            .sum();
         Path {
             segments,
             starts,
             total,
             closed,
+            lap_turn,
         }
     }
 
@@ -141,19 +153,7 @@ impl Path {
             Err(i) => i.saturating_sub(1),
         };
         let (x, y, h, k) = self.segments[index].at(s_local - self.starts[index]);
-        (x, y, h + laps * self.lap_heading_change(), k)
-    }
-
-    fn lap_heading_change(&self) -> f64 {
-        self.segments
-            .iter()
-            .map(|s| match *s {
-                Segment::Arc {
-                    curvature, length, ..
-                } => curvature * length,
-                Segment::Line { .. } => 0.0,
-            })
-            .sum()
+        (x, y, h + laps * self.lap_turn, k)
     }
 }
 

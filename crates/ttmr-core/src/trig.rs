@@ -70,6 +70,35 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
+/// [`sin_cos`] of K angles at once, bit for bit the same values: the reduction is done on every
+/// lane (k = 0 leaves |x| ≤ π/4 unchanged) and the quadrant is chosen by selects, with no
+/// branch, so the compiler can pack the lanes into SIMD registers. Any lane out of the fast
+/// range sends the whole call to the scalar path.
+#[inline(always)]
+pub fn sin_cos_array<const K: usize>(x: [f64; K]) -> ([f64; K], [f64; K]) {
+    let mut sin = [0.0; K];
+    let mut cos = [0.0; K];
+    if !x.iter().all(|v| v.abs() < REDUCTION_LIMIT) {
+        for i in 0..K {
+            (sin[i], cos[i]) = sin_cos(x[i]);
+        }
+        return (sin, cos);
+    }
+    for i in 0..K {
+        let shifted = x[i] * std::f64::consts::FRAC_2_PI + TO_INTEGER;
+        let k = shifted - TO_INTEGER;
+        let r = ((x[i] - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+        let (s, c) = (kernel_sin(r), kernel_cos(r));
+        let quadrant = shifted.to_bits();
+        let odd = quadrant & 1 != 0;
+        let (a, b) = (if odd { c } else { s }, if odd { -s } else { c });
+        let negate = quadrant & 2 != 0;
+        sin[i] = if negate { -a } else { a };
+        cos[i] = if negate { -b } else { b };
+    }
+    (sin, cos)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -87,9 +116,19 @@ mod tests {
             let x = (2.0 * u - 1.0) * scale;
             let (s, c) = sin_cos(x);
             let (s0, c0) = x.sin_cos();
+            let (sa, ca) = sin_cos_array([x]);
+            assert_eq!((sa[0], ca[0]), (s, c), "x = {x}");
             worst = worst.max((s - s0).abs()).max((c - c0).abs());
         }
         assert!(worst <= 3.0 * f64::EPSILON, "max error {worst:e}");
+        // The lane-wise version gives the same bits, in range and out of it.
+        let angles = [0.3, -0.7, 2.5, -3.9, 10.0, -1e5, 0.785, -0.785];
+        let (s, c) = sin_cos_array(angles);
+        for (i, &x) in angles.iter().enumerate() {
+            assert_eq!((s[i], c[i]), sin_cos(x), "x = {x}");
+        }
+        let (s, c) = sin_cos_array([1e12, 0.5]);
+        assert_eq!(((s[0], c[0]), (s[1], c[1])), (sin_cos(1e12), sin_cos(0.5)));
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
         assert!(sin_cos(f64::NAN).0.is_nan());
         assert_eq!(sin_cos(1e12), 1e12_f64.sin_cos());

@@ -12,7 +12,7 @@ use nalgebra::{Matrix2, SVector, Vector2};
 
 use super::{CasterSite, DynamicTerms, Dynamics, Evaluation, Model, COULOMB_SMOOTHING_SPEED};
 use crate::state::{THETA_N, THETA_Q, X_N, Y_N};
-use crate::trig::sin_cos;
+use crate::trig::{sin_cos, sin_cos_array};
 use crate::vehicle::MAX_TRAILERS;
 
 /// Constants of the one-trailer hot path, precomputed by [`Model::new`].
@@ -72,6 +72,39 @@ impl Frame {
                 self.bias.x - y * self.yaw_bias - x * w * w,
                 self.bias.y + x * self.yaw_bias - y * w * w,
             ),
+        }
+    }
+}
+
+/// Every sin/cos of one stage, (sin, cos): the hitch angle φ = θ_q − θ_n, the heading θ_n and
+/// the casters' β_i = Ψ_i − θ_n.
+struct Angles {
+    phi: (f64, f64),
+    heading: (f64, f64),
+    beta: [(f64, f64); 4],
+}
+
+impl Angles {
+    #[inline(always)]
+    fn of<const N: usize>(state: &SVector<f64, N>, first_psi: usize, casters: usize) -> Self {
+        let theta_n = state[THETA_N];
+        let beta = |j: usize| state[first_psi + j] - theta_n;
+        let phi = state[THETA_Q] - theta_n;
+        if casters == 4 {
+            let (s, c) = sin_cos_array([phi, theta_n, beta(0), beta(1), beta(2), beta(3)]);
+            Angles {
+                phi: (s[0], c[0]),
+                heading: (s[1], c[1]),
+                beta: [(s[2], c[2]), (s[3], c[3]), (s[4], c[4]), (s[5], c[5])],
+            }
+        } else {
+            // Four angles: scalar calls measured faster than one packed call (~46 against
+            // ~50 ns per right-hand side here); six angles the other way round (~60 against ~64).
+            Angles {
+                phi: sin_cos(phi),
+                heading: sin_cos(theta_n),
+                beta: [sin_cos(beta(0)), sin_cos(beta(1)), (0.0, 1.0), (0.0, 1.0)],
+            }
         }
     }
 }
@@ -152,15 +185,14 @@ impl Model {
     /// Kinematics (eqs 4, 11–13) and, unless kinematic, M̄, n̄v, ΔM, Δn and friction of the
     /// one-trailer vehicle at speeds u = [v_q, ω_q] (eq 19 terms, trailer basis).
     #[inline(always)]
-    fn single_evaluation<const N: usize>(
+    fn single_evaluation(
         &self,
         single: &SingleTrailer,
-        state: &SVector<f64, N>,
         speeds: &Vector2<f64>,
-        phi: (f64, f64),
+        angles: &Angles,
     ) -> SingleEvaluation {
         let (v, w) = (speeds.x, speeds.y);
-        let (s, c) = phi;
+        let (s, c) = angles.phi;
         let (r, length) = (single.hitch_offset, single.hitch_to_axle);
         let inverse_length = single.inverse_hitch_to_axle;
         // Hitch p = q − r_qp e_q: v_p = v e_q − r_qp ω e_q⊥, a⁰_p = vω e_q⊥ + r_qp ω² e_q.
@@ -207,7 +239,7 @@ impl Model {
         }
         let mut psi_dot = [0.0; 4];
         for (j, rate) in psi_dot.iter_mut().enumerate().take(single.casters) {
-            let beta = sin_cos(state[self.layout.first_psi + j] - state[THETA_N]);
+            let beta = angles.beta[j];
             *rate = self.single_caster(&self.casters[j], &frame, beta, dynamic, &mut terms);
         }
         SingleEvaluation {
@@ -294,9 +326,9 @@ impl Model {
         input: &Vector2<f64>,
     ) -> SVector<f64, N> {
         let speeds = self.single_speeds(state, input);
-        let phi = sin_cos(state[THETA_Q] - state[THETA_N]);
-        let eval = self.single_evaluation(single, state, &speeds, phi);
-        let (sin_n, cos_n) = sin_cos(state[THETA_N]);
+        let angles = Angles::of(state, self.layout.first_psi, single.casters);
+        let eval = self.single_evaluation(single, &speeds, &angles);
+        let (sin_n, cos_n) = angles.heading;
         let layout = &self.layout;
         let mut derivative = SVector::<f64, N>::zeros();
         derivative[X_N] = eval.speed * cos_n;
@@ -324,11 +356,15 @@ impl Model {
         input: &Vector2<f64>,
     ) -> Evaluation<U> {
         let speeds = self.single_speeds(state, input);
-        let phi = sin_cos(state[THETA_Q] - state[THETA_N]);
-        let eval = self.single_evaluation(single, state, &speeds, phi);
-        let (sin_n, cos_n) = sin_cos(state[THETA_N]);
+        let angles = Angles::of(state, self.layout.first_psi, single.casters);
+        let eval = self.single_evaluation(single, &speeds, &angles);
+        let (sin_n, cos_n) = angles.heading;
         // e_q = cos φ e_n + sin φ e_n⊥; q = n + r_pn e_n + r_qp e_q.
-        let (sin_q, cos_q) = (sin_n * phi.1 + cos_n * phi.0, cos_n * phi.1 - sin_n * phi.0);
+        let (sin_phi, cos_phi) = angles.phi;
+        let (sin_q, cos_q) = (
+            sin_n * cos_phi + cos_n * sin_phi,
+            cos_n * cos_phi - sin_n * sin_phi,
+        );
         let robot_position = Vector2::new(
             state[X_N] + single.hitch_to_axle * cos_n + single.hitch_offset * cos_q,
             state[Y_N] + single.hitch_to_axle * sin_n + single.hitch_offset * sin_q,
