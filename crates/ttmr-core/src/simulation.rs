@@ -914,15 +914,15 @@ impl Simulation {
                 t + h
             };
             let mut event: Option<(f64, SVector<f64, N>)> = None;
+            // The observation at the tick start is the first stage (same state; its terms do
+            // not depend on the input).
+            let k1 = if kinematic {
+                rhs(t, &y)
+            } else {
+                self.plant.derivative_of(&plant_eval, &input)
+            };
             match &mut dopri {
                 None => {
-                    // The observation at the tick start is the first stage (same state; its
-                    // terms do not depend on the input).
-                    let k1 = if kinematic {
-                        rhs(t, &y)
-                    } else {
-                        self.plant.derivative_of(&plant_eval, &input)
-                    };
                     let y_next = rk4_step_from(&mut rhs, t, &y, &k1, t_next - t);
                     evaluations += 4;
                     if let Some(fraction) = self.crossing(&y, &y_next, &layout) {
@@ -933,7 +933,10 @@ impl Simulation {
                     y = y_next;
                 }
                 Some(stepper) => {
-                    stepper.reset(&mut rhs, t, &y)?;
+                    // A new input: restart with the first stage known and the step size the
+                    // controller last proposed.
+                    stepper.restart(&mut rhs, t, &y, &k1)?;
+                    evaluations += 1;
                     while stepper.t() < t_next {
                         stepper.step(&mut rhs, t_next)?;
                         let limit = self.jackknife_angle;

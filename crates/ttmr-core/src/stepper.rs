@@ -15,7 +15,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::Vector2;
+use nalgebra::{SVector, Vector2};
 
 use crate::control::{Command, Controller, InnerSettings, Limits, Schedule};
 use crate::footprint::{outlines, Outlines};
@@ -572,8 +572,12 @@ fn advance(
             }
         }
     };
-    let mut rhs = |_: f64, s: &State| model.state_derivative(s, &plant_input);
-    let next = rk4_step(&mut rhs, t, &start, dt);
+    let next = match model.layout().len() {
+        8 => rk4_sized::<8>(model, &plant_input, t, &start, dt),
+        10 => rk4_sized::<10>(model, &plant_input, t, &start, dt),
+        11 => rk4_sized::<11>(model, &plant_input, t, &start, dt),
+        _ => rk4_sized::<STATE_CAPACITY>(model, &plant_input, t, &start, dt),
+    };
     let dim = model.layout().len();
     if !next.as_slice()[..dim].iter().all(|v| v.is_finite()) {
         return Err(Error::simulation(
@@ -582,6 +586,23 @@ fn advance(
         ));
     }
     Ok((next, [torque[0], torque[1]]))
+}
+
+/// One RK4 step with the state vector sized to the layout (N ≥ its length; the one-trailer
+/// layouts' 8, 10 and 11 instead of the 29-slot capacity: the same values, less arithmetic).
+fn rk4_sized<const N: usize>(
+    model: &Model,
+    input: &Vector2<f64>,
+    t: f64,
+    start: &State,
+    dt: f64,
+) -> State {
+    let y = SVector::<f64, N>::from_fn(|i, _| start[i]);
+    let mut rhs = |_: f64, s: &SVector<f64, N>| model.state_derivative(s, input);
+    let next = rk4_step(&mut rhs, t, &y, dt);
+    let mut full = State::zeros();
+    full.fixed_rows_mut::<N>(0).copy_from(&next);
+    full
 }
 
 fn inner_loop_torque(

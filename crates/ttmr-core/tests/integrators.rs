@@ -184,6 +184,68 @@ fn dp5_adaptive_error_follows_tolerance() {
     }
 }
 
+/// Integrates 0 → t_end in control ticks of `tick` (h_max = tick), restarting at every tick
+/// either from scratch (`reset`: f and the automatic first step again) or with the known
+/// derivative and the carried step size (`restart`). Returns the end state and f-evaluations.
+fn ticked(tol: f64, tick: f64, t_end: f64, carry: bool) -> (V2, u64) {
+    let mut dp = Dopri5::<2>::new(Dopri5Settings {
+        h_max: tick,
+        ..settings(tol)
+    })
+    .unwrap();
+    let (mut t, mut y, mut evaluations) = (0.0, y0(), 0);
+    let ticks = (t_end / tick).round() as usize;
+    for k in 1..=ticks {
+        let t_next = k as f64 * tick;
+        if carry {
+            let dydt = rot_decay(t, &y);
+            evaluations += 1;
+            dp.restart(&mut rot_decay, t, &y, &dydt).unwrap();
+        } else {
+            dp.reset(&mut rot_decay, t, &y).unwrap();
+        }
+        while dp.t() < t_next {
+            dp.step(&mut rot_decay, t_next).unwrap();
+        }
+        evaluations += dp.stats().fevals;
+        (t, y) = (t_next, *dp.y());
+    }
+    (y, evaluations)
+}
+
+#[test]
+fn dp5_restart_carries_the_step_size_and_stays_within_tolerance() {
+    let t_end = 10.0;
+    let exact = rot_decay_exact(t_end, &y0());
+    for (tol, tick) in [(1e-6, 0.5), (1e-9, 0.5), (1e-9, 2.0)] {
+        let (y_reset, n_reset) = ticked(tol, tick, t_end, false);
+        let (y_carry, n_carry) = ticked(tol, tick, t_end, true);
+        let (e_reset, e_carry) = ((y_reset - exact).norm(), (y_carry - exact).norm());
+        println!(
+            "tol {tol:.0e}, tick {tick} s: reset {n_reset} f-evals (error {e_reset:.2e}), \
+             restart {n_carry} f-evals (error {e_carry:.2e})"
+        );
+        assert!(
+            e_carry < 10.0 * tol,
+            "restart error {e_carry:e} at tol {tol:e}"
+        );
+        // hinit costs one evaluation per tick and picks a small first step; carrying the
+        // controller's proposal saves both.
+        assert!(n_carry < n_reset, "{n_carry} >= {n_reset} evaluations");
+    }
+    // Before any step, restart with the true derivative is reset: the same steps, bit for bit.
+    let mut a = Dopri5::<2>::new(settings(1e-8)).unwrap();
+    let mut b = Dopri5::<2>::new(settings(1e-8)).unwrap();
+    a.reset(&mut rot_decay, 0.0, &y0()).unwrap();
+    b.restart(&mut rot_decay, 0.0, &y0(), &rot_decay(0.0, &y0()))
+        .unwrap();
+    for _ in 0..20 {
+        a.step(&mut rot_decay, t_end).unwrap();
+        b.step(&mut rot_decay, t_end).unwrap();
+    }
+    assert_eq!((a.t(), a.y()), (b.t(), b.y()));
+}
+
 // ---------------------------------------------------------------------------------------
 // 3. Arenstorf orbit.
 

@@ -210,6 +210,8 @@ pub struct Dopri5<const N: usize> {
     attempts: u64,
     /// Whether a successful `reset` has set up the current integration.
     ready: bool,
+    /// Whether `h` holds a proposal carried over by [`Dopri5::restart`].
+    carried: bool,
 }
 
 /// True when components `0..dim` of `v` are all finite.
@@ -236,6 +238,7 @@ impl<const N: usize> Dopri5<N> {
             stats: Stats::default(),
             attempts: 0,
             ready: false,
+            carried: false,
         })
     }
 
@@ -248,22 +251,81 @@ impl<const N: usize> Dopri5<N> {
         self.start(f, t0, y0, self.settings.h_max)
     }
 
+    /// Restarts at a discontinuity of `f` (e.g. a new control input at a control tick) from
+    /// `(t0, y0)` with its derivative `dydt0 = f(t0, y0)` already known, and the step size the
+    /// controller last proposed (capped by `h_max`) instead of a new automatic choice: no
+    /// evaluation of `f` here. The controller's error history is reset as by
+    /// [`Dopri5::reset`]; before any step has been taken this is [`Dopri5::reset`] with the
+    /// given derivative.
+    pub fn restart<F>(
+        &mut self,
+        f: &mut F,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        dydt0: &SVector<f64, N>,
+    ) -> Result<()>
+    where
+        F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
+    {
+        let (proposal, h) = (self.carried, self.h);
+        self.carried = false;
+        self.check_start(t0, y0)?;
+        self.begin(t0, y0, *dydt0, self.settings.h_max)?;
+        self.stats.fevals = 0;
+        self.h = if proposal && h.is_finite() && h > 0.0 {
+            h.min(self.h_max)
+        } else if self.settings.h_init > 0.0 {
+            self.settings.h_init.min(self.h_max)
+        } else {
+            self.initial_step(f)
+        };
+        self.carried = true;
+        self.ready = true;
+        Ok(())
+    }
+
     /// `reset` with an explicit step-size cap.
     fn start<F>(&mut self, f: &mut F, t0: f64, y0: &SVector<f64, N>, h_max: f64) -> Result<()>
     where
         F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
     {
+        self.carried = false;
+        self.check_start(t0, y0)?;
+        let k1 = f(t0, y0);
+        self.begin(t0, y0, k1, h_max)?;
+        self.h = if self.settings.h_init > 0.0 {
+            self.settings.h_init.min(h_max)
+        } else {
+            self.initial_step(f)
+        };
+        self.ready = true;
+        Ok(())
+    }
+
+    /// Fails unless the start time and state are finite (and marks the integrator not ready).
+    fn check_start(&mut self, t0: f64, y0: &SVector<f64, N>) -> Result<()> {
         self.ready = false;
-        let dim = self.settings.dim;
         if !t0.is_finite() {
             return Err(Error::simulation(t0, "non-finite start time"));
         }
-        if !finite(y0, dim) {
+        if !finite(y0, self.settings.dim) {
             return Err(Error::simulation(t0, "non-finite state (initial state)"));
         }
+        Ok(())
+    }
+
+    /// Sets up an integration from `(t0, y0)` with derivative `k1` (counted as one
+    /// evaluation); the step size is the caller's to set.
+    fn begin(
+        &mut self,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        k1: SVector<f64, N>,
+        h_max: f64,
+    ) -> Result<()> {
+        let dim = self.settings.dim;
         self.stats = Stats::default();
         self.attempts = 0;
-        let k1 = f(t0, y0);
         self.stats.fevals += 1;
         if !finite(&k1, dim) {
             return Err(Error::simulation(
@@ -280,12 +342,6 @@ impl<const N: usize> Dopri5<N> {
         self.facold = FACOLD_MIN;
         let zero = SVector::<f64, N>::zeros();
         self.rcont = [*y0, zero, zero, zero, zero];
-        self.h = if self.settings.h_init > 0.0 {
-            self.settings.h_init.min(h_max)
-        } else {
-            self.initial_step(f)
-        };
-        self.ready = true;
         Ok(())
     }
 
@@ -485,6 +541,7 @@ impl<const N: usize> Dopri5<N> {
                     h_new = h_new.min(h_prop.max(h));
                 }
                 self.h = h_new;
+                self.carried = true;
                 return Ok(StepInfo {
                     t_old: self.t_old,
                     t: self.t,
@@ -498,6 +555,7 @@ impl<const N: usize> Dopri5<N> {
             self.stats.rejected += 1;
             rejected += 1;
             self.h = h_new;
+            self.carried = true;
         }
     }
 
