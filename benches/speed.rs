@@ -6,13 +6,14 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nalgebra::Vector2;
+use nalgebra::{SVector, Vector2};
 use ttmr::integrate::rk4_step;
-use ttmr::{scenario, Dynamics, Layout, Model, Scenario, Simulation, State, Vehicle};
+use ttmr::{scenario, Dynamics, Layout, Model, Scenario, Simulation, Vehicle};
 
-fn state_for(model: &Model) -> State {
+/// A moving state, as a vector of N ≥ the layout's length components.
+fn state_for<const N: usize>(model: &Model) -> SVector<f64, N> {
     let l = model.layout();
-    let mut y = State::zeros();
+    let mut y = SVector::<f64, N>::zeros();
     y[2] = 0.3;
     for j in 0..l.casters {
         y[l.first_psi + j] = 0.5 + 0.3 * j as f64;
@@ -22,7 +23,21 @@ fn state_for(model: &Model) -> State {
     y
 }
 
+fn bench_rhs<const N: usize>(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    model: &Model,
+    input: Vector2<f64>,
+) {
+    let y = state_for::<N>(model);
+    group.bench_function(name, |b| {
+        b.iter(|| model.state_derivative(black_box(&y), black_box(&input)))
+    });
+}
+
 fn right_hand_side(c: &mut Criterion) {
+    // The state vector has the layout's length (8, 10, 11), as Simulation::run and Stepper
+    // integrate it; `capacity-29` is the same evaluation on the 29-slot `State`.
     let mut group = c.benchmark_group("rhs");
     for (layout, dynamics) in [
         (Layout::FixedCasters, Dynamics::Paper),
@@ -33,15 +48,20 @@ fn right_hand_side(c: &mut Criterion) {
         (Layout::FixedCasters, Dynamics::Kinematic),
     ] {
         let model = Model::new(Vehicle::paper(layout), dynamics, true).expect("model");
-        let y = state_for(&model);
         let input = if dynamics == Dynamics::Kinematic {
             Vector2::new(0.5, 0.4)
         } else {
             Vector2::new(1.0, 1.2)
         };
-        group.bench_function(format!("{}/{}", dynamics.name(), layout.name()), |b| {
-            b.iter(|| model.state_derivative(black_box(&y), black_box(&input)))
-        });
+        let name = format!("{}/{}", dynamics.name(), layout.name());
+        match model.layout().len() {
+            8 => bench_rhs::<8>(&mut group, &name, &model, input),
+            10 => bench_rhs::<10>(&mut group, &name, &model, input),
+            _ => bench_rhs::<11>(&mut group, &name, &model, input),
+        }
+        if layout == Layout::FixedCasters && dynamics == Dynamics::Paper {
+            bench_rhs::<29>(&mut group, &format!("{name}/capacity-29"), &model, input);
+        }
     }
     group.finish();
 }
@@ -57,11 +77,11 @@ fn load(name: &str) -> Simulation {
 fn steps(c: &mut Criterion) {
     let model =
         Model::new(Vehicle::paper(Layout::FixedCasters), Dynamics::Paper, true).expect("model");
-    let y = state_for(&model);
+    let y = state_for::<8>(&model);
     let tau = Vector2::new(1.0, 1.2);
     c.bench_function("rk4_step/paper/fixed-casters", |b| {
         b.iter(|| {
-            let mut f = |_t: f64, s: &State| model.state_derivative(s, &tau);
+            let mut f = |_t: f64, s: &SVector<f64, 8>| model.state_derivative(s, &tau);
             rk4_step(&mut f, 0.0, black_box(&y), 1e-3)
         })
     });

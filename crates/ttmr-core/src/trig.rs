@@ -16,6 +16,8 @@ const REDUCTION_LIMIT: f64 = 823_549.6;
 /// call to `round` (no SSE4.1 in the baseline x86-64 target); its low mantissa bits are then
 /// that integer (FreeBSD e_rem_pio2.c's `toint`).
 const TO_INTEGER: f64 = 6_755_399_441_055_744.0;
+/// The sign bit of an f64.
+const SIGN_BIT: u64 = 1 << 63;
 
 const S1: f64 = -1.666_666_666_666_663_243_48e-1;
 const S2: f64 = 8.333_333_333_322_489_461_24e-3;
@@ -33,9 +35,11 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 
 #[inline(always)]
 fn kernel_sin(x: f64) -> f64 {
+    // k_sin.c's split evaluation (two shorter chains instead of one Horner chain: less latency).
     let z = x * x;
+    let w = z * z;
+    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
     let v = z * x;
-    let r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
     x + v * (S1 + z * r)
 }
 
@@ -89,12 +93,16 @@ pub fn sin_cos_array<const K: usize>(x: [f64; K]) -> ([f64; K], [f64; K]) {
         let k = shifted - TO_INTEGER;
         let r = ((x[i] - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
         let (s, c) = (kernel_sin(r), kernel_cos(r));
+        // Quadrant by bit masks (packs into SIMD; selects did not): odd quadrants swap sin
+        // and cos and negate the new cos, quadrants 2 and 3 negate both.
         let quadrant = shifted.to_bits();
-        let odd = quadrant & 1 != 0;
-        let (a, b) = (if odd { c } else { s }, if odd { -s } else { c });
-        let negate = quadrant & 2 != 0;
-        sin[i] = if negate { -a } else { a };
-        cos[i] = if negate { -b } else { b };
+        let odd = (quadrant & 1).wrapping_neg();
+        let negate = (quadrant & 2) << 62;
+        let (s, c) = (s.to_bits(), c.to_bits());
+        let a = (s & !odd) | (c & odd);
+        let b = ((c & !odd) | (s & odd)) ^ (odd & SIGN_BIT);
+        sin[i] = f64::from_bits(a ^ negate);
+        cos[i] = f64::from_bits(b ^ negate);
     }
     (sin, cos)
 }

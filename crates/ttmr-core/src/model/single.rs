@@ -36,6 +36,8 @@ pub(super) struct SingleTrailer {
     fixed_wheels: Option<(f64, f64, f64)>,
     /// Number of casters (2 or 4).
     casters: usize,
+    /// Whether any caster has rolling resistance or kingpin friction.
+    caster_friction: bool,
 }
 
 /// Motion of a trailer-fixed point, trailer basis: rows of J = ∂v/∂u along e_n and e_n⊥,
@@ -98,8 +100,8 @@ impl Angles {
                 beta: [(s[2], c[2]), (s[3], c[3]), (s[4], c[4]), (s[5], c[5])],
             }
         } else {
-            // Four angles: scalar calls measured faster than one packed call (~46 against
-            // ~50 ns per right-hand side here); six angles the other way round (~60 against ~64).
+            // Four angles: scalar calls measured faster than one packed call (44 against 48 ns
+            // per right-hand side, 55 against 64 ns latency); six angles the other way round.
             Angles {
                 phi: sin_cos(phi),
                 heading: sin_cos(theta_n),
@@ -163,6 +165,12 @@ impl SingleTrailer {
             trailer_body: (t.mass, t.com_x, t.com_y, t.inertia),
             fixed_wheels,
             casters: trailer.layout.caster_count(),
+            caster_friction: {
+                let c = &trailer.caster;
+                c.rolling_resistance > 0.0
+                    || c.rolling_resistance_coulomb > 0.0
+                    || c.swivel_friction > 0.0
+            },
         })
     }
 }
@@ -240,7 +248,14 @@ impl Model {
         let mut psi_dot = [0.0; 4];
         for (j, rate) in psi_dot.iter_mut().enumerate().take(single.casters) {
             let beta = angles.beta[j];
-            *rate = self.single_caster(&self.casters[j], &frame, beta, dynamic, &mut terms);
+            *rate = self.single_caster(
+                &self.casters[j],
+                &frame,
+                beta,
+                dynamic,
+                single.caster_friction,
+                &mut terms,
+            );
         }
         SingleEvaluation {
             speed,
@@ -258,6 +273,7 @@ impl Model {
         frame: &Frame,
         beta: (f64, f64),
         dynamic: bool,
+        friction: bool,
         terms: &mut DynamicTerms<2>,
     ) -> f64 {
         let kingpin = frame.point(site.kingpin_x, site.kingpin_y);
@@ -287,6 +303,9 @@ impl Model {
             } else {
                 terms.swivel_bias += along * (site.mass * centripetal);
             }
+        }
+        if !friction {
+            return swivel_rate;
         }
         if site.rolling_resistance > 0.0 || site.rolling_resistance_coulomb > 0.0 {
             let resistance = site.rolling_resistance * rolling_speed
