@@ -327,10 +327,17 @@ impl Model {
     ) -> SVector<f64, N> {
         match self.layout.speeds {
             2 => match &self.single {
-                Some(single) => self.single_derivative(single, state, input),
-                None => self.derivative::<2, N>(state, input),
+                Some(single) if Self::single_applies::<2>(single) => {
+                    self.single_derivative::<2, N>(single, state, input)
+                }
+                _ => self.derivative::<2, N>(state, input),
             },
-            3 => self.derivative::<3, N>(state, input),
+            3 => match &self.single {
+                Some(single) if Self::single_applies::<3>(single) => {
+                    self.single_derivative::<3, N>(single, state, input)
+                }
+                _ => self.derivative::<3, N>(state, input),
+            },
             4 => self.derivative::<4, N>(state, input),
             5 => self.derivative::<5, N>(state, input),
             _ => self.derivative::<6, N>(state, input),
@@ -419,7 +426,9 @@ impl Model {
         input: &Vector2<f64>,
     ) -> Evaluation<U> {
         match &self.single {
-            Some(single) if U == 2 => self.single_evaluate::<U, N>(single, state, input),
+            Some(single) if Self::single_applies::<U>(single) => {
+                self.single_evaluate::<U, N>(single, state, input)
+            }
             _ => self.evaluate_chain::<U, N>(state, input),
         }
     }

@@ -1,10 +1,11 @@
-//! The hot path for the common vehicle: one trailer whose axle point n does not slip sideways
-//! (layouts `fixed-casters` and `four-casters`, U = 2 speeds [v_q, ω_q]).
+//! The hot path for the common vehicle: one trailer, either with no lateral slip at its axle
+//! point n (layouts `fixed-casters` and `four-casters`, eq 4, U = 2 speeds [v_q, ω_q]) or with
+//! its yaw free (`four-casters-free`, U = 3, [v_q, ω_q, ω_n]).
 //!
 //! Kane's projection of [`super`] done by hand in the trailer basis (e_n, e_n⊥): every vector
 //! below is a world vector written in that basis, so only the hitch angle φ = θ_q − θ_n and the
 //! caster angles β_i = Ψ_i − θ_n enter (sin/cos of each once), n's Jacobian has a zero lateral
-//! row (eq 4), and the robot's terms are constants. Same equations, same split into M̄, n̄v
+//! row under eq 4, and the robot's terms are constants. Same equations, same split into M̄, n̄v
 //! (eqs 28, 30) and τ̄_d (eqs 21–23 corrected, or the exact ΔM, Δn) as the general chain walk,
 //! which the tests below check it against for every variant, layout and friction setting.
 
@@ -36,6 +37,8 @@ pub(super) struct SingleTrailer {
     fixed_wheels: Option<(f64, f64, f64)>,
     /// Number of casters (2 or 4).
     casters: usize,
+    /// Whether the trailer's yaw is free (`four-casters-free`, U = 3) rather than set by eq 4.
+    free_yaw: bool,
     /// Whether any caster has rolling resistance or kingpin friction.
     caster_friction: bool,
 }
@@ -43,33 +46,42 @@ pub(super) struct SingleTrailer {
 /// Motion of a trailer-fixed point, trailer basis: rows of J = ∂v/∂u along e_n and e_n⊥,
 /// velocity and velocity-product acceleration a⁰ = J̇u.
 #[derive(Clone, Copy)]
-struct Point {
-    along: Vector2<f64>,
-    across: Vector2<f64>,
+struct Point<const U: usize> {
+    along: SVector<f64, U>,
+    across: SVector<f64, U>,
     velocity: Vector2<f64>,
     bias: Vector2<f64>,
 }
 
-/// Trailer frame motion, trailer basis (eq 4): n moves along e_n at `speed`; θ̇_n = j·u.
+/// Trailer frame motion, trailer basis: the origin n (with eq 4, FREE = false: it moves along
+/// e_n only, its lateral row and velocity are zero) and the yaw rate θ̇_n = j·u.
 #[derive(Clone, Copy)]
-struct Frame {
-    /// Row of ∂v_n/∂u along e_n (the lateral row is zero).
-    along: Vector2<f64>,
-    speed: f64,
+struct Frame<const U: usize, const FREE: bool> {
+    /// Row of ∂v_n/∂u along e_n.
+    along: SVector<f64, U>,
+    /// Row of ∂v_n/∂u along e_n⊥ (used only if FREE).
+    across: SVector<f64, U>,
+    /// v_n (lateral component zero unless FREE).
+    velocity: Vector2<f64>,
     bias: Vector2<f64>,
     yaw_rate: f64,
-    yaw_row: Vector2<f64>,
+    yaw_row: SVector<f64, U>,
     yaw_bias: f64,
 }
 
-impl Frame {
+impl<const U: usize, const FREE: bool> Frame<U, FREE> {
     #[inline(always)]
-    fn point(&self, x: f64, y: f64) -> Point {
+    fn point(&self, x: f64, y: f64) -> Point<U> {
         let w = self.yaw_rate;
+        let (across, lateral) = if FREE {
+            (self.across + self.yaw_row * x, self.velocity.y + x * w)
+        } else {
+            (self.yaw_row * x, x * w)
+        };
         Point {
             along: self.along - self.yaw_row * y,
-            across: self.yaw_row * x,
-            velocity: Vector2::new(self.speed - y * w, x * w),
+            across,
+            velocity: Vector2::new(self.velocity.x - y * w, lateral),
             bias: Vector2::new(
                 self.bias.x - y * self.yaw_bias - x * w * w,
                 self.bias.y + x * self.yaw_bias - y * w * w,
@@ -112,26 +124,23 @@ impl Angles {
 }
 
 /// What the hot path computes at one state (trailer basis where a vector).
-pub(super) struct SingleEvaluation {
-    /// Forward speed of n, m/s.
-    speed: f64,
+pub(super) struct SingleEvaluation<const U: usize> {
+    /// Velocity of n, m/s (trailer basis).
+    velocity: Vector2<f64>,
     /// θ̇_n, rad/s.
     yaw_rate: f64,
     /// Ψ̇ of each caster.
     psi_dot: [f64; 4],
-    terms: DynamicTerms<2>,
+    terms: DynamicTerms<U>,
 }
 
 impl SingleTrailer {
-    /// The constants for `model` if its vehicle is one trailer with no lateral slip at n.
+    /// The constants for `model` if its vehicle is one trailer.
     pub(super) fn of(model: &Model) -> Option<Self> {
         let vehicle = &model.vehicle;
         let [trailer] = vehicle.trailers.as_slice() else {
             return None;
         };
-        if !trailer.layout.constrains_lateral_slip_at_n() {
-            return None;
-        }
         let robot = &vehicle.robot;
         let body = &model.robot_body;
         let (rho, half_track) = (robot.wheel_radius, robot.wheel_separation / 2.0);
@@ -165,6 +174,7 @@ impl SingleTrailer {
             trailer_body: (t.mass, t.com_x, t.com_y, t.inertia),
             fixed_wheels,
             casters: trailer.layout.caster_count(),
+            free_yaw: !trailer.layout.constrains_lateral_slip_at_n(),
             caster_friction: {
                 let c = &trailer.caster;
                 c.rolling_resistance > 0.0
@@ -177,61 +187,91 @@ impl SingleTrailer {
 
 /// m JᵀJ and m Jᵀa⁰ of a point mass (rows `along`, `across`).
 #[inline(always)]
-fn add_point_mass(terms: &mut DynamicTerms<2>, mass: f64, p: &Point) {
+fn add_point_mass<const U: usize>(terms: &mut DynamicTerms<U>, mass: f64, p: &Point<U>) {
     terms.mass += (p.along * p.along.transpose() + p.across * p.across.transpose()) * mass;
     terms.bias += (p.along * p.bias.x + p.across * p.bias.y) * mass;
 }
 
 /// I jᵀj and I jᵀα⁰ of a rotor with rate row j.
 #[inline(always)]
-fn add_rotor(terms: &mut DynamicTerms<2>, inertia: f64, row: &Vector2<f64>, bias: f64) {
+fn add_rotor<const U: usize>(
+    terms: &mut DynamicTerms<U>,
+    inertia: f64,
+    row: &SVector<f64, U>,
+    bias: f64,
+) {
     terms.mass += row * row.transpose() * inertia;
     terms.bias += row * (inertia * bias);
 }
 
 impl Model {
     /// Kinematics (eqs 4, 11–13) and, unless kinematic, M̄, n̄v, ΔM, Δn and friction of the
-    /// one-trailer vehicle at speeds u = [v_q, ω_q] (eq 19 terms, trailer basis).
+    /// one-trailer vehicle at speeds u = [v_q, ω_q] (U = 2, eq 4) or [v_q, ω_q, ω_n] (U = 3,
+    /// FREE: trailer yaw free), eq 19 terms in the trailer basis.
     #[inline(always)]
-    fn single_evaluation(
+    fn single_evaluation<const U: usize, const FREE: bool>(
         &self,
         single: &SingleTrailer,
-        speeds: &Vector2<f64>,
+        speeds: &SVector<f64, U>,
         angles: &Angles,
-    ) -> SingleEvaluation {
-        let (v, w) = (speeds.x, speeds.y);
+    ) -> SingleEvaluation<U> {
+        let (v, w) = (speeds[0], speeds[1]);
         let (s, c) = angles.phi;
         let (r, length) = (single.hitch_offset, single.hitch_to_axle);
         let inverse_length = single.inverse_hitch_to_axle;
         // Hitch p = q − r_qp e_q: v_p = v e_q − r_qp ω e_q⊥, a⁰_p = vω e_q⊥ + r_qp ω² e_q.
-        let hitch_along = Vector2::new(c, r * s);
-        let hitch_across = Vector2::new(s, -r * c);
-        let speed = hitch_along.dot(speeds);
-        let lateral = hitch_across.dot(speeds);
+        let mut hitch_along = SVector::<f64, U>::zeros();
+        let mut hitch_across = SVector::<f64, U>::zeros();
+        (hitch_along[0], hitch_along[1]) = (c, r * s);
+        (hitch_across[0], hitch_across[1]) = (s, -r * c);
+        let speed = c * v + r * s * w;
+        let lateral = s * v - r * c * w;
         let hitch_bias = Vector2::new(-v * w * s + r * w * w * c, v * w * c + r * w * w * s);
-        // Eq 4: no lateral slip at n, θ̇_n = (v_p · e_n⊥)/r_pn; n moves along e_n.
-        let yaw_rate = lateral * inverse_length;
-        let frame = Frame {
-            along: hitch_along,
-            speed,
-            bias: Vector2::new(
-                hitch_bias.x + length * yaw_rate * yaw_rate,
-                yaw_rate * speed,
-            ),
-            yaw_rate,
-            yaw_row: hitch_across * inverse_length,
-            yaw_bias: (hitch_bias.y - yaw_rate * speed) * inverse_length,
+        let frame = if FREE {
+            // θ̇_n = ω_n: n = p − r_pn e_n moves with v_p − r_pn ω_n e_n⊥.
+            let yaw_rate = speeds[2];
+            let mut yaw_row = SVector::<f64, U>::zeros();
+            yaw_row[2] = 1.0;
+            Frame::<U, FREE> {
+                along: hitch_along,
+                across: hitch_across - yaw_row * length,
+                velocity: Vector2::new(speed, lateral - length * yaw_rate),
+                bias: Vector2::new(hitch_bias.x + length * yaw_rate * yaw_rate, hitch_bias.y),
+                yaw_rate,
+                yaw_row,
+                yaw_bias: 0.0,
+            }
+        } else {
+            // Eq 4: no lateral slip at n, θ̇_n = (v_p · e_n⊥)/r_pn; n moves along e_n.
+            let yaw_rate = lateral * inverse_length;
+            Frame::<U, FREE> {
+                along: hitch_along,
+                across: SVector::zeros(),
+                velocity: Vector2::new(speed, 0.0),
+                bias: Vector2::new(
+                    hitch_bias.x + length * yaw_rate * yaw_rate,
+                    yaw_rate * speed,
+                ),
+                yaw_rate,
+                yaw_row: hitch_across * inverse_length,
+                yaw_bias: (hitch_bias.y - yaw_rate * speed) * inverse_length,
+            }
         };
+        let yaw_rate = frame.yaw_rate;
         let dynamic = self.dynamics != Dynamics::Kinematic;
-        let mut terms = DynamicTerms::zero();
+        let mut terms = DynamicTerms::<U>::zero();
         if dynamic {
             // Robot: constant M̄ part; m Jᵀa⁰ with a⁰ = (−ω² x, vω − ω² y) in the robot basis.
             let (m, x, y) = single.robot_body;
             let ax = -w * w * x;
             let ay = v * w - w * w * y;
-            terms.mass = single.robot_mass;
-            terms.bias = Vector2::new(m * ax, m * (x * ay - y * ax));
-            terms.friction = Vector2::new(single.wheel_friction.0 * v, single.wheel_friction.1 * w);
+            terms
+                .mass
+                .fixed_view_mut::<2, 2>(0, 0)
+                .copy_from(&single.robot_mass);
+            (terms.bias[0], terms.bias[1]) = (m * ax, m * (x * ay - y * ax));
+            terms.friction[0] = single.wheel_friction.0 * v;
+            terms.friction[1] = single.wheel_friction.1 * w;
             let (m, x, y, inertia) = single.trailer_body;
             add_point_mass(&mut terms, m, &frame.point(x, y));
             add_rotor(&mut terms, inertia, &frame.yaw_row, frame.yaw_bias);
@@ -258,7 +298,7 @@ impl Model {
             );
         }
         SingleEvaluation {
-            speed,
+            velocity: frame.velocity,
             yaw_rate,
             psi_dot,
             terms,
@@ -267,14 +307,14 @@ impl Model {
 
     /// Swivel rate of one caster (eqs 11–13) and its terms, trailer basis; β = Ψ − θ_n.
     #[inline(always)]
-    fn single_caster(
+    fn single_caster<const U: usize, const FREE: bool>(
         &self,
         site: &CasterSite,
-        frame: &Frame,
+        frame: &Frame<U, FREE>,
         beta: (f64, f64),
         dynamic: bool,
         friction: bool,
-        terms: &mut DynamicTerms<2>,
+        terms: &mut DynamicTerms<U>,
     ) -> f64 {
         let kingpin = frame.point(site.kingpin_x, site.kingpin_y);
         let (sin_beta, cos_beta) = beta;
@@ -323,44 +363,62 @@ impl Model {
 
     /// The speeds the state or, for kinematic runs, the input prescribes.
     #[inline(always)]
-    fn single_speeds<const N: usize>(
+    fn single_speeds<const U: usize, const N: usize>(
         &self,
         state: &SVector<f64, N>,
         input: &Vector2<f64>,
-    ) -> Vector2<f64> {
+    ) -> SVector<f64, U> {
+        let mut speeds = SVector::<f64, U>::zeros();
         if self.dynamics == Dynamics::Kinematic {
-            *input
+            (speeds[0], speeds[1]) = (input.x, input.y);
         } else {
             let first = self.layout.first_speed;
-            Vector2::new(state[first], state[first + 1])
+            for k in 0..U {
+                speeds[k] = state[first + k];
+            }
+        }
+        speeds
+    }
+
+    /// Kinematics and terms on the hot path, with FREE (trailer yaw free) = U == 3.
+    #[inline(always)]
+    fn single_terms<const U: usize>(
+        &self,
+        single: &SingleTrailer,
+        speeds: &SVector<f64, U>,
+        angles: &Angles,
+    ) -> SingleEvaluation<U> {
+        if U == 3 {
+            self.single_evaluation::<U, true>(single, speeds, angles)
+        } else {
+            self.single_evaluation::<U, false>(single, speeds, angles)
         }
     }
 
-    /// [`Model::state_derivative`] on the one-trailer hot path.
+    /// [`Model::state_derivative`] on the one-trailer hot path (U = 2 + free trailer yaw).
     #[inline]
-    pub(super) fn single_derivative<const N: usize>(
+    pub(super) fn single_derivative<const U: usize, const N: usize>(
         &self,
         single: &SingleTrailer,
         state: &SVector<f64, N>,
         input: &Vector2<f64>,
     ) -> SVector<f64, N> {
-        let speeds = self.single_speeds(state, input);
+        let speeds = self.single_speeds::<U, N>(state, input);
         let angles = Angles::of(state, self.layout.first_psi, single.casters);
-        let eval = self.single_evaluation(single, &speeds, &angles);
-        let (sin_n, cos_n) = angles.heading;
+        let eval = self.single_terms(single, &speeds, &angles);
         let layout = &self.layout;
         let mut derivative = SVector::<f64, N>::zeros();
-        derivative[X_N] = eval.speed * cos_n;
-        derivative[Y_N] = eval.speed * sin_n;
+        (derivative[X_N], derivative[Y_N]) = world(&eval.velocity, angles.heading, U == 3);
         derivative[THETA_N] = eval.yaw_rate;
-        derivative[THETA_Q] = speeds.y;
+        derivative[THETA_Q] = speeds[1];
         for j in 0..single.casters {
             derivative[layout.first_psi + j] = eval.psi_dot[j];
         }
         if self.dynamics != Dynamics::Kinematic {
-            let acceleration = self.acceleration::<2>(&eval.terms, input);
-            derivative[layout.first_speed] = acceleration.x;
-            derivative[layout.first_speed + 1] = acceleration.y;
+            let acceleration = self.acceleration::<U>(&eval.terms, input);
+            for k in 0..U {
+                derivative[layout.first_speed + k] = acceleration[k];
+            }
         }
         derivative
     }
@@ -374,9 +432,9 @@ impl Model {
         state: &SVector<f64, N>,
         input: &Vector2<f64>,
     ) -> Evaluation<U> {
-        let speeds = self.single_speeds(state, input);
+        let speeds = self.single_speeds::<U, N>(state, input);
         let angles = Angles::of(state, self.layout.first_psi, single.casters);
-        let eval = self.single_evaluation(single, &speeds, &angles);
+        let eval = self.single_terms(single, &speeds, &angles);
         let (sin_n, cos_n) = angles.heading;
         // e_q = cos φ e_n + sin φ e_n⊥; q = n + r_pn e_n + r_qp e_q.
         let (sin_phi, cos_phi) = angles.phi;
@@ -392,34 +450,32 @@ impl Model {
         yaw_rates[0] = eval.yaw_rate;
         let mut psi_dot = [0.0; super::MAX_CASTERS];
         psi_dot[..4].copy_from_slice(&eval.psi_dot);
-        let mut general_speeds = SVector::<f64, U>::zeros();
-        general_speeds[0] = speeds.x;
-        general_speeds[1] = speeds.y;
+        let (x, y) = world(&eval.velocity, angles.heading, U == 3);
         Evaluation {
-            speeds: general_speeds,
+            speeds,
             robot_position,
-            trailer_velocity: Vector2::new(eval.speed * cos_n, eval.speed * sin_n),
+            trailer_velocity: Vector2::new(x, y),
             yaw_rates,
             psi_dot,
-            terms: eval.terms.widen(),
+            terms: eval.terms,
         }
+    }
+
+    /// Whether the hot path applies to evaluations with U speeds.
+    #[inline(always)]
+    pub(super) fn single_applies<const U: usize>(single: &SingleTrailer) -> bool {
+        U == 2 + single.free_yaw as usize
     }
 }
 
-impl DynamicTerms<2> {
-    /// The same terms as U × U (U = 2 on the one-trailer path, where this is a copy).
-    fn widen<const U: usize>(&self) -> DynamicTerms<U> {
-        let mut wide = DynamicTerms::<U>::zero();
-        for a in 0..2 {
-            wide.bias[a] = self.bias[a];
-            wide.swivel_bias[a] = self.swivel_bias[a];
-            wide.friction[a] = self.friction[a];
-            for b in 0..2 {
-                wide.mass[(a, b)] = self.mass[(a, b)];
-                wide.swivel_mass[(a, b)] = self.swivel_mass[(a, b)];
-            }
-        }
-        wide
+/// World components of a trailer-basis vector (its lateral part is zero unless `lateral`).
+#[inline(always)]
+fn world(v: &Vector2<f64>, heading: (f64, f64), lateral: bool) -> (f64, f64) {
+    let (sin_n, cos_n) = heading;
+    if lateral {
+        (v.x * cos_n - v.y * sin_n, v.x * sin_n + v.y * cos_n)
+    } else {
+        (v.x * cos_n, v.x * sin_n)
     }
 }
 
@@ -465,62 +521,82 @@ mod tests {
         v
     }
 
-    /// The hot path equals the general chain walk (state derivative and every evaluated term)
-    /// for each variant, layout, swivel switch and friction setting, at random states.
+    /// Largest relative difference between the hot path and the general chain walk (state
+    /// derivative and every evaluated term) at U speeds.
+    fn difference<const U: usize>(
+        model: &Model,
+        single: &super::SingleTrailer,
+        y: &State,
+        input: &Vector2<f64>,
+    ) -> f64 {
+        const N: usize = crate::STATE_CAPACITY;
+        let fast = model.single_derivative::<U, N>(single, y, input);
+        let general = model.derivative::<U, N>(y, input);
+        let mut worst = (fast - general).amax() / general.amax().max(1.0);
+        let a = model.single_evaluate::<U, N>(single, y, input);
+        let b = model.evaluate_chain::<U, N>(y, input);
+        let t = (&a.terms, &b.terms);
+        let differences = [
+            (t.0.mass - t.1.mass).amax() / t.1.mass.amax().max(1.0),
+            (t.0.bias - t.1.bias).amax() / t.1.bias.amax().max(1.0),
+            (t.0.swivel_mass - t.1.swivel_mass).amax(),
+            (t.0.swivel_bias - t.1.swivel_bias).amax() / t.1.swivel_bias.amax().max(1.0),
+            (t.0.friction - t.1.friction).amax(),
+            (a.robot_position - b.robot_position).amax(),
+            (a.trailer_velocity - b.trailer_velocity).amax(),
+            (a.yaw_rates[0] - b.yaw_rates[0]).abs(),
+            (a.speeds - b.speeds).amax(),
+        ];
+        for d in differences {
+            worst = worst.max(d);
+        }
+        for j in 0..model.layout().casters {
+            let scale = b.psi_dot[j].abs().max(1.0);
+            worst = worst.max((a.psi_dot[j] - b.psi_dot[j]).abs() / scale);
+        }
+        worst
+    }
+
+    /// The hot path equals the general chain walk for each variant, layout (free trailer yaw
+    /// included), swivel switch and friction setting, at random vehicles and states.
     #[test]
     fn one_trailer_path_matches_the_general_chain_walk() {
         let mut rng = Lcg(7);
         let mut worst: f64 = 0.0;
-        for layout in [Layout::FixedCasters, Layout::FourCasters] {
+        let mut cases = 0;
+        for layout in [
+            Layout::FixedCasters,
+            Layout::FourCasters,
+            Layout::FourCastersFree,
+        ] {
             for dynamics in [Dynamics::Paper, Dynamics::Exact, Dynamics::Kinematic] {
+                if dynamics == Dynamics::Kinematic && layout == Layout::FourCastersFree {
+                    continue; // no kinematic model (Model::new refuses it)
+                }
                 for swivel in [true, false] {
                     for friction in [false, true] {
                         for _ in 0..40 {
                             let vehicle = vehicle(layout, &mut rng, friction);
                             let model = Model::new(vehicle, dynamics, swivel).expect("model");
                             let single = model.single.expect("one-trailer path");
-                            let l = model.layout().clone();
                             let mut y = State::zeros();
-                            for k in 0..l.len() {
+                            for k in 0..model.layout().len() {
                                 y[k] = rng.uniform(-3.0, 3.0);
                             }
                             let input =
                                 Vector2::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
-                            let fast = model.single_derivative(&single, &y, &input);
-                            let general =
-                                model.derivative::<2, { crate::STATE_CAPACITY }>(&y, &input);
-                            let scale = general.amax().max(1.0);
-                            worst = worst.max((fast - general).amax() / scale);
-                            let a = model.single_evaluate::<2, { crate::STATE_CAPACITY }>(
-                                &single, &y, &input,
-                            );
-                            let b =
-                                model.evaluate_chain::<2, { crate::STATE_CAPACITY }>(&y, &input);
-                            let t = (&a.terms, &b.terms);
-                            let differences = [
-                                (t.0.mass - t.1.mass).amax() / t.1.mass.amax().max(1.0),
-                                (t.0.bias - t.1.bias).amax() / t.1.bias.amax().max(1.0),
-                                (t.0.swivel_mass - t.1.swivel_mass).amax(),
-                                (t.0.swivel_bias - t.1.swivel_bias).amax()
-                                    / t.1.swivel_bias.amax().max(1.0),
-                                (t.0.friction - t.1.friction).amax(),
-                                (a.robot_position - b.robot_position).amax(),
-                                (a.trailer_velocity - b.trailer_velocity).amax(),
-                                (a.yaw_rates[0] - b.yaw_rates[0]).abs(),
-                                (a.speeds - b.speeds).amax(),
-                            ];
-                            for d in differences {
-                                worst = worst.max(d);
-                            }
-                            for j in 0..l.casters {
-                                let scale = b.psi_dot[j].abs().max(1.0);
-                                worst = worst.max((a.psi_dot[j] - b.psi_dot[j]).abs() / scale);
-                            }
+                            let d = match model.speed_count() {
+                                2 => difference::<2>(&model, &single, &y, &input),
+                                _ => difference::<3>(&model, &single, &y, &input),
+                            };
+                            worst = worst.max(d);
+                            cases += 1;
                         }
                     }
                 }
             }
         }
+        assert_eq!(cases, 1280);
         assert!(worst < 1e-12, "largest relative difference {worst:e}");
     }
 }
