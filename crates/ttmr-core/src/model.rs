@@ -75,6 +75,18 @@ struct CasterSite {
     swivel_friction: f64,
 }
 
+/// What a caster's terms need of its kinematics: g = J_kᵀ e_Ψ and h = J_kᵀ e_Ψ⊥ (U-vectors),
+/// the rolling speed v_k · e_Ψ, Ψ̇ (eqs 11–13) and the kingpin's velocity-product acceleration
+/// along e_Ψ and e_Ψ⊥.
+struct CasterKinematics<const U: usize> {
+    along: SVector<f64, U>,
+    across: SVector<f64, U>,
+    rolling_speed: f64,
+    swivel_rate: f64,
+    bias_along: f64,
+    bias_across: f64,
+}
+
 /// A rigid body lumped from point masses and rotors fixed in one frame: mass, centre of mass
 /// (x forward, y left of the frame origin) and yaw inertia about that centre. Kane's terms of the
 /// lump equal the sum of its parts' (the parallel-axis theorem), at a fraction of the cost.
@@ -533,24 +545,55 @@ impl Model {
         // The kingpin point mass is in the trailer's lumped rigid body.
         let along = kingpin.jacobian.transpose() * heading; // g = J_kᵀ e_Ψ
         let across = kingpin.jacobian.transpose() * normal; // h = J_kᵀ e_Ψ⊥
+        let kinematics = CasterKinematics {
+            along,
+            across,
+            rolling_speed,
+            swivel_rate,
+            bias_along: kingpin.bias_acceleration.dot(&heading),
+            bias_across: kingpin.bias_acceleration.dot(&normal),
+        };
+        let yaw_row = frame.yaw_jacobian.transpose();
+        self.add_caster_terms(site, &kinematics, frame.yaw_rate, &yaw_row, true, terms);
+        swivel_rate
+    }
+
+    /// A caster's τ̄_d (paper: eqs 21–23 corrected; exact: ΔM, Δn) and friction, from its
+    /// kinematics and the trailer's yaw rate θ̇_n = j·u; `friction` false skips the friction
+    /// terms (no caster friction anywhere). Shared by the chain walk and the one-trailer path.
+    #[inline(always)]
+    fn add_caster_terms<const U: usize>(
+        &self,
+        site: &CasterSite,
+        caster: &CasterKinematics<U>,
+        yaw_rate: f64,
+        yaw_row: &SVector<f64, U>,
+        friction: bool,
+        terms: &mut DynamicTerms<U>,
+    ) {
+        let (along, across) = (&caster.along, &caster.across);
+        let (rolling_speed, swivel_rate) = (caster.rolling_speed, caster.swivel_rate);
         let centripetal = site.trail * swivel_rate * swivel_rate; // d Ψ̇²
         if self.swivel_disturbance {
             if self.dynamics == Dynamics::Exact {
-                let along_acceleration = kingpin.bias_acceleration.dot(&heading) + centripetal;
-                let across_acceleration = kingpin.bias_acceleration.dot(&normal);
+                let along_acceleration = caster.bias_along + centripetal;
                 // Wheel centre moves along e_Ψ only: mass and spin inertia act along g, the yaw
                 // inertia (Ψ̇ = h·u/d) across h; minus the kingpin point mass already in M̄, n̄v.
+                let yaw_excess = site.yaw_mass - site.mass;
                 terms.swivel_mass += along * along.transpose() * site.spin_mass
-                    + across * across.transpose() * (site.yaw_mass - site.mass);
+                    + across * across.transpose() * yaw_excess;
                 terms.swivel_bias += along
                     * (site.mass * centripetal + site.spin_mass * along_acceleration)
                     + across
-                        * ((site.yaw_mass - site.mass) * across_acceleration
+                        * (yaw_excess * caster.bias_across
                             - site.yaw_mass * swivel_rate * rolling_speed);
             } else {
                 // Paper: m_cw c̈ = m_cw (k̈ + d Ψ̇² e_Ψ − d Ψ̈ e_Ψ⊥) with Ψ̈ neglected (eqs 21–23).
                 terms.swivel_bias += along * (site.mass * centripetal);
             }
+        }
+        if !friction {
+            return;
         }
         // Rolling resistance along the wheel heading, at the contact (velocity s e_Ψ).
         if site.rolling_resistance > 0.0 || site.rolling_resistance_coulomb > 0.0 {
@@ -561,11 +604,10 @@ impl Model {
         }
         // Kingpin friction on the swivel rate relative to the trailer.
         if site.swivel_friction > 0.0 {
-            let relative_rate = swivel_rate - frame.yaw_rate;
-            let relative_row = across.transpose() / site.trail - frame.yaw_jacobian;
-            terms.friction -= relative_row.transpose() * (site.swivel_friction * relative_rate);
+            let relative_rate = swivel_rate - yaw_rate;
+            let relative_row = across * site.inverse_trail - yaw_row;
+            terms.friction -= relative_row * (site.swivel_friction * relative_rate);
         }
-        swivel_rate
     }
 
     fn add_rigid_body<const U: usize>(

@@ -11,7 +11,7 @@
 
 use nalgebra::{Matrix2, SVector, Vector2};
 
-use super::{CasterSite, DynamicTerms, Dynamics, Evaluation, Model, COULOMB_SMOOTHING_SPEED};
+use super::{CasterKinematics, CasterSite, DynamicTerms, Dynamics, Evaluation, Model};
 use crate::state::{THETA_N, THETA_Q, X_N, Y_N};
 use crate::trig::{sin_cos, sin_cos_array};
 use crate::vehicle::MAX_TRAILERS;
@@ -325,39 +325,22 @@ impl Model {
         if !dynamic {
             return swivel_rate;
         }
-        let along = kingpin.along * cos_beta + kingpin.across * sin_beta; // g = J_kᵀ e_Ψ
-        let across = kingpin.across * cos_beta - kingpin.along * sin_beta; // h = J_kᵀ e_Ψ⊥
-        let centripetal = site.trail * swivel_rate * swivel_rate;
-        if self.swivel_disturbance {
-            if self.dynamics == Dynamics::Exact {
-                let along_acceleration = kingpin.bias.dot(&heading) + centripetal;
-                let across_acceleration = kingpin.bias.dot(&normal);
-                let yaw_excess = site.yaw_mass - site.mass;
-                terms.swivel_mass += along * along.transpose() * site.spin_mass
-                    + across * across.transpose() * yaw_excess;
-                terms.swivel_bias += along
-                    * (site.mass * centripetal + site.spin_mass * along_acceleration)
-                    + across
-                        * (yaw_excess * across_acceleration
-                            - site.yaw_mass * swivel_rate * rolling_speed);
-            } else {
-                terms.swivel_bias += along * (site.mass * centripetal);
-            }
-        }
-        if !friction {
-            return swivel_rate;
-        }
-        if site.rolling_resistance > 0.0 || site.rolling_resistance_coulomb > 0.0 {
-            let resistance = site.rolling_resistance * rolling_speed
-                + site.rolling_resistance_coulomb
-                    * (rolling_speed / COULOMB_SMOOTHING_SPEED).tanh();
-            terms.friction -= along * resistance;
-        }
-        if site.swivel_friction > 0.0 {
-            let relative_rate = swivel_rate - frame.yaw_rate;
-            let relative_row = across * site.inverse_trail - frame.yaw_row;
-            terms.friction -= relative_row * (site.swivel_friction * relative_rate);
-        }
+        let kinematics = CasterKinematics {
+            along: kingpin.along * cos_beta + kingpin.across * sin_beta, // g = J_kᵀ e_Ψ
+            across: kingpin.across * cos_beta - kingpin.along * sin_beta, // h = J_kᵀ e_Ψ⊥
+            rolling_speed,
+            swivel_rate,
+            bias_along: kingpin.bias.dot(&heading),
+            bias_across: kingpin.bias.dot(&normal),
+        };
+        self.add_caster_terms(
+            site,
+            &kinematics,
+            frame.yaw_rate,
+            &frame.yaw_row,
+            friction,
+            terms,
+        );
         swivel_rate
     }
 
