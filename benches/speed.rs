@@ -135,18 +135,21 @@ fn batch(c: &mut Criterion) {
 }
 
 fn runs(c: &mut Criterion) {
+    // Every bundled scenario (scenarios/*.toml), as `ttmr run` would simulate it.
+    let dir = format!("{}/scenarios", env!("CARGO_MANIFEST_DIR"));
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("scenarios directory")
+        .filter_map(|entry| {
+            let path = entry.expect("directory entry").path();
+            (path.extension()? == "toml").then(|| path.file_stem()?.to_str().map(String::from))?
+        })
+        .collect();
+    names.sort();
     let mut group = c.benchmark_group("run");
     group.sample_size(10);
-    for name in [
-        "paper-sharp-turns",
-        "paper-circle",
-        "figure-eight",
-        "lane-change",
-        "reverse",
-        "open-loop-torque",
-    ] {
+    for name in &names {
         let simulation = load(name);
-        group.bench_function(name, |b| b.iter(|| simulation.run().expect("run")));
+        group.bench_function(name.as_str(), |b| b.iter(|| simulation.run().expect("run")));
     }
     group.finish();
 }
