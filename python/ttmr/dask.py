@@ -39,7 +39,10 @@ def sweep(client: Any, sweep: SweepLike, chunk: int | None = None, target_second
         chunk = chunk_size(s, target_seconds)
     if chunk < 1:
         raise ValueError(f"chunk must be at least 1, got {chunk}")
-    shipped = client.scatter(s, broadcast=True)
+    # hash=False: a key of its own per call. With content-hashed keys a second sweep of the same
+    # table reuses the first one's key, and the release of the first call's future can then
+    # drop the data under the second ("Key lost during replication", tasks cancelled).
+    shipped = client.scatter(s, broadcast=True, hash=False)
     chunks = [list(range(i, min(i + chunk, n))) for i in range(0, n, chunk)]
     futures = [client.submit(_run_chunk, shipped, runs, pure=False) for runs in chunks]
     rows = [row for part in client.gather(futures) for row in part]

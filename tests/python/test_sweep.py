@@ -95,5 +95,10 @@ def test_dask_local_cluster_equals_local_sweep_row_for_row() -> None:
         with distributed.Client(cluster) as client:
             remote = ttmr.dask.sweep(client, s, chunk=2)
             auto = ttmr.dask.sweep(client, s)
+            # Back-to-back sweeps of the same table: each must keep its own copy of the table
+            # on the workers (content-hashed keys once let one call's release drop another's).
+            again = [ttmr.dask.sweep(client, s, chunk=3) for _ in range(4)]
     _same(local, remote)
     _same(local, auto)
+    for table in again:
+        _same(local, table)
