@@ -95,7 +95,7 @@ fn unit_row<const U: usize>(i: usize) -> RowSVector<f64, U> {
 
 /// The robot frame (origin q) at heading θ_q for speeds u: q̇ = v_q e_q, θ̇_q = ω_q.
 #[inline(always)]
-pub(crate) fn robot_frame<const U: usize>(
+fn robot_frame<const U: usize>(
     q_position: Vector2<f64>,
     heading_sin_cos: (f64, f64),
     speeds: &SVector<f64, U>,
@@ -125,7 +125,7 @@ pub(crate) fn robot_frame<const U: usize>(
 /// hitch-to-axle distance r_pn, heading θ_n, and yaw rate either from no lateral slip at n
 /// (eq 4: θ̇_n = (v_p · e⊥)/r_pn) or the generalized speed `free_column`.
 #[inline(always)]
-pub(crate) fn trailer_frame<const U: usize>(
+fn trailer_frame<const U: usize>(
     previous: &FrameMotion<U>,
     hitch_back: f64,
     hitch_to_axle: f64,
@@ -168,7 +168,7 @@ pub(crate) fn trailer_frame<const U: usize>(
 
 /// World position of q rebuilt from x_n of the first trailer: q = n + r_pn e_n + r_qp e_q.
 #[inline(always)]
-pub(crate) fn robot_position<const N: usize>(
+fn robot_position<const N: usize>(
     vehicle: &Vehicle,
     state: &SVector<f64, N>,
     first_heading: (f64, f64),

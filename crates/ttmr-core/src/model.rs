@@ -16,9 +16,7 @@
 use nalgebra::{DMatrix, DVector, RowSVector, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::chain::{
-    chain_motion, robot_frame, robot_position, trailer_frame, FrameMotion, PointMotion,
-};
+use crate::chain::{chain_motion, FrameMotion, PointMotion};
 use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
 use crate::trig::sin_cos;
 use crate::vehicle::{Trailer, Vehicle, MAX_TRAILERS};
@@ -461,56 +459,34 @@ impl Model {
             speeds.copy_from_slice(&state.as_slice()[layout.first_speed..layout.first_speed + U]);
         }
         let dynamic = self.dynamics != Dynamics::Kinematic;
-        let robot_heading = sin_cos(state[THETA_Q]);
-        let first_heading = sin_cos(state[layout.theta_trailer(0)]);
-        let robot_position = robot_position(&self.vehicle, state, first_heading, robot_heading);
-        let robot = robot_frame(robot_position, robot_heading, &speeds);
+        // The frames of the whole chain (crate::chain), then every body's and caster's terms.
+        let chain = chain_motion(&self.vehicle, layout, state, &speeds);
+        let robot_position = chain.robot.position;
         let mut terms = DynamicTerms::zero();
         if dynamic {
-            self.add_robot_bodies(&robot, &speeds, &mut terms);
+            self.add_robot_bodies(&chain.robot, &speeds, &mut terms);
         }
         let mut yaw_rates = [0.0; MAX_TRAILERS];
         let mut psi_dot = [0.0; MAX_CASTERS];
-        let mut trailer_velocity = Vector2::zeros();
-        let mut previous = robot;
-        let mut hitch_back = self.vehicle.robot.hitch_offset;
+        let trailer_velocity = chain.trailers[0].origin.velocity;
         let mut caster_index = 0;
         for (i, trailer) in self.vehicle.trailers.iter().enumerate() {
-            let heading = if i == 0 {
-                first_heading
-            } else {
-                sin_cos(state[layout.theta_trailer(i)])
-            };
-            let frame = trailer_frame(
-                &previous,
-                hitch_back,
-                trailer.hitch_to_axle,
-                heading,
-                layout.free_yaw_column(i),
-                &speeds,
-            );
+            let frame = &chain.trailers[i];
             yaw_rates[i] = frame.yaw_rate;
-            if i == 0 {
-                trailer_velocity = frame.origin.velocity;
-            }
             if dynamic {
-                self.add_trailer_bodies(i, trailer, &frame, &mut terms);
+                self.add_trailer_bodies(i, trailer, frame, &mut terms);
             }
             let count = trailer.layout.caster_count();
             for j in caster_index..caster_index + count {
                 psi_dot[j] = self.add_caster(
                     &self.casters[j],
-                    &frame,
+                    frame,
                     sin_cos(state[layout.first_psi + j]),
                     dynamic,
                     &mut terms,
                 );
             }
             caster_index += count;
-            previous = frame;
-            if let Some(next) = self.vehicle.trailers.get(i + 1) {
-                hitch_back = next.hitch_offset;
-            }
         }
         Evaluation {
             speeds,
