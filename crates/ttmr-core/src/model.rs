@@ -713,17 +713,6 @@ impl Model {
             xi_dot,
         }
     }
-}
-
-impl Model {
-    /// v̇ for given terms and torques (crate-internal, for the simulation's τ̄_d).
-    pub(crate) fn acceleration_of<const U: usize>(
-        &self,
-        terms: &DynamicTerms<U>,
-        torque: &Vector2<f64>,
-    ) -> SVector<f64, U> {
-        self.acceleration(terms, torque)
-    }
 
     /// Each trailer's yaw rate if its point n did not slip sideways (eq 4), at the speeds in
     /// `state` (free trailers' own rates ignored).

@@ -874,11 +874,19 @@ impl Simulation {
                 y[layout.v_q()] = velocity[0];
                 y[layout.omega_q()] = velocity[1];
             }
-            // τ̄_d of the plant at this tick, with the acceleration the torque produces.
+            // The observation at the tick start is the integrator's first stage (same state;
+            // its terms do not depend on the input).
+            let k1 = if kinematic {
+                self.plant.state_derivative(&y, &input)
+            } else {
+                self.plant.derivative_of(&plant_eval, &input)
+            };
+            // τ̄_d of the plant at this tick, with the acceleration the torque produces (k1's).
             let tau_d = if kinematic {
                 plant_eval.terms.swivel_bias
             } else {
-                let acceleration = self.plant.acceleration_of(&plant_eval.terms, &torque);
+                let first = layout.first_speed;
+                let acceleration = SVector::<f64, U>::from_fn(|k, _| k1[first + k]);
                 plant_eval.terms.swivel_mass * acceleration + plant_eval.terms.swivel_bias
             };
             let power = {
@@ -914,13 +922,6 @@ impl Simulation {
                 t + h
             };
             let mut event: Option<(f64, SVector<f64, N>)> = None;
-            // The observation at the tick start is the first stage (same state; its terms do
-            // not depend on the input).
-            let k1 = if kinematic {
-                rhs(t, &y)
-            } else {
-                self.plant.derivative_of(&plant_eval, &input)
-            };
             match &mut dopri {
                 None => {
                     let y_next = rk4_step_from(&mut rhs, t, &y, &k1, t_next - t);
