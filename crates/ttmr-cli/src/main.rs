@@ -169,7 +169,10 @@ fn run(path: &Path, out: Option<&Path>) -> Result<(), CliError> {
     output::prepare_dir(&dir)?;
 
     let mut progress = Progress::new(simulation.t_end());
-    let record = simulation.run_with_progress(&mut |t| progress.update(t));
+    let record = simulation.run_with_progress(&mut |t| {
+        progress.update(t);
+        std::ops::ControlFlow::Continue(())
+    });
     progress.finish();
     let record = record?;
 

@@ -36,6 +36,12 @@ pub enum Error {
         /// The expected layout, e.g. `[x_n, y_n, theta_n, theta_q, psi_1, psi_2, v_q, omega_q]`.
         layout: String,
     },
+    /// The run was stopped from outside (Ctrl-C, a cancelled batch) before it ended.
+    #[error("interrupted at t = {t:.6} s")]
+    Interrupted {
+        /// Simulated time reached when the run stopped, s.
+        t: f64,
+    },
     /// The integration failed: non-finite state, step-size underflow, singular mass matrix.
     #[error("simulation failed at t = {t:.6} s: {reason}")]
     Simulation {
@@ -112,7 +118,7 @@ impl Error {
     /// Whether the error is about the input (scenario, parameters, state length) rather than a
     /// failure during the simulation.
     pub fn is_input_error(&self) -> bool {
-        !matches!(self, Error::Simulation { .. })
+        !matches!(self, Error::Simulation { .. } | Error::Interrupted { .. })
     }
 }
 

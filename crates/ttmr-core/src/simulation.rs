@@ -5,6 +5,7 @@
 //! input jumps there). A jackknife (|Δθ| beyond the limit) stops the run with an event located by
 //! the DP5 root finder on the dense output (RK4: linear interpolation between ticks).
 
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 use nalgebra::{SVector, Vector2};
@@ -713,11 +714,15 @@ impl Simulation {
 
     /// Runs to the end (or an event).
     pub fn run(&self) -> Result<Record> {
-        self.run_with_progress(&mut |_| {})
+        self.run_with_progress(&mut |_| ControlFlow::Continue(()))
     }
 
-    /// Runs, calling `progress(t)` after every control tick.
-    pub fn run_with_progress(&self, progress: &mut dyn FnMut(f64)) -> Result<Record> {
+    /// Runs, calling `progress(t)` after every control tick; a `ControlFlow::Break` from it stops
+    /// the run with [`Error::Interrupted`] (how Ctrl-C reaches a run).
+    pub fn run_with_progress(
+        &self,
+        progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
+    ) -> Result<Record> {
         // The state vector sized to the layout for the one-trailer layouts (8, 10 and 11
         // components: the integrators' vector arithmetic is a third of the 29-slot capacity's).
         let layout = self.plant.layout();
@@ -789,7 +794,7 @@ impl Simulation {
 
     fn run_u<const U: usize, const N: usize>(
         &self,
-        progress: &mut dyn FnMut(f64),
+        progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
     ) -> Result<Record> {
         let wall = Instant::now();
         let layout = self.plant.layout().clone();
@@ -965,7 +970,9 @@ impl Simulation {
             } else {
                 tick as f64 * self.dt
             };
-            progress(t);
+            if progress(t).is_break() {
+                return Err(Error::Interrupted { t });
+            }
             if let Some((t_event, y_event)) = event {
                 let (trailer, angle) = worst_hitch(&y_event, &layout);
                 events.push(Event {

@@ -32,6 +32,7 @@ pub fn to_py_err(py: Python<'_>, error: Error) -> PyErr {
     match error {
         Error::InvalidParameter { .. } | Error::Scenario { .. } => ScenarioError::new_err(message),
         Error::StateLength { .. } => PyValueError::new_err(message),
+        Error::Interrupted { .. } => pyo3::exceptions::PyKeyboardInterrupt::new_err(message),
         Error::Simulation { t, reason } => {
             let err = SimulationError::new_err(message);
             let value = err.value(py);
