@@ -8,7 +8,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use nalgebra::{SVector, Vector2};
 use ttmr::integrate::rk4_step;
-use ttmr::{scenario, Dynamics, Layout, Model, Scenario, Simulation, Vehicle};
+use ttmr::{simulation, Dynamics, Layout, Model, Scenario, Simulation, Swivel, Vehicle};
 
 /// A moving state, as a vector of N ≥ the layout's length components.
 fn state_for<const N: usize>(model: &Model) -> SVector<f64, N> {
@@ -47,7 +47,7 @@ fn right_hand_side(c: &mut Criterion) {
         (Layout::FourCastersFree, Dynamics::Exact),
         (Layout::FixedCasters, Dynamics::Kinematic),
     ] {
-        let model = Model::new(Vehicle::paper(layout), dynamics, true).expect("model");
+        let model = Model::new(Vehicle::paper(layout), dynamics, Swivel::Modelled).expect("model");
         let input = if dynamics == Dynamics::Kinematic {
             Vector2::new(0.5, 0.4)
         } else {
@@ -70,13 +70,17 @@ fn load(name: &str) -> Simulation {
     let path = format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).expect("scenario file");
     let (_, simulation) =
-        scenario::load(&text, &path, name, &|p| std::fs::read_to_string(p)).expect("scenario");
+        simulation::load(&text, &path, name, &|p| std::fs::read_to_string(p)).expect("scenario");
     simulation
 }
 
 fn steps(c: &mut Criterion) {
-    let model =
-        Model::new(Vehicle::paper(Layout::FixedCasters), Dynamics::Paper, true).expect("model");
+    let model = Model::new(
+        Vehicle::paper(Layout::FixedCasters),
+        Dynamics::Paper,
+        Swivel::Modelled,
+    )
+    .expect("model");
     let y = state_for::<8>(&model);
     let tau = Vector2::new(1.0, 1.2);
     c.bench_function("rk4_step/paper/fixed-casters", |b| {

@@ -2,7 +2,7 @@
 //! integrators agreeing on a closed-loop run, the reference paths.
 
 use ttmr::reference::Reference;
-use ttmr::{scenario, Scenario, Simulation};
+use ttmr::{simulation, Scenario, Simulation};
 
 fn run(text: &str) -> ttmr::Record {
     let s = Scenario::from_toml_str(text).expect("scenario");
@@ -71,7 +71,7 @@ fn every_bundled_scenario_starts_with_a_comment_and_runs() {
             "{path} must start with a comment saying what it shows"
         );
         let (_, simulation) =
-            scenario::load(&text, &path, "x", &|p| std::fs::read_to_string(p)).expect("loads");
+            simulation::load(&text, &path, "x", &|p| std::fs::read_to_string(p)).expect("loads");
         let record = simulation.run().expect("runs");
         let s = &record.summary;
         println!(
@@ -91,7 +91,7 @@ fn sharp_turns_summary_has_every_metric_finite() {
     );
     let text = std::fs::read_to_string(path).expect("read");
     let (_, simulation) =
-        scenario::load(&text, path, "x", &|p| std::fs::read_to_string(p)).expect("loads");
+        simulation::load(&text, path, "x", &|p| std::fs::read_to_string(p)).expect("loads");
     let s = simulation.run().expect("runs").summary;
     assert_eq!(s.t_reached, 60.0);
     let metrics = [
@@ -188,7 +188,7 @@ fn waypoint_paths_are_continuous_with_rounded_corners() {
 fn a_bad_reference_csv_is_reported_with_file_line_and_value() {
     let text = "[reference]\ntype = \"csv\"\nfile = \"ref.csv\"\n";
     let load = |csv: &'static str| {
-        scenario::load(text, "s.toml", "s", &move |path| {
+        simulation::load(text, "s.toml", "s", &move |path| {
             assert_eq!(path, "ref.csv");
             Ok(csv.to_string())
         })
@@ -205,7 +205,7 @@ fn a_bad_reference_csv_is_reported_with_file_line_and_value() {
     assert!(e.contains("must name the columns t, x, y"), "{e}");
     let e = load("t,x,y\n0,0,0\n0,1,0\n");
     assert!(e.contains("times must increase strictly"), "{e}");
-    let missing = scenario::load(text, "s.toml", "s", &|_| {
+    let missing = simulation::load(text, "s.toml", "s", &|_| {
         Err(std::io::Error::other("no such file"))
     })
     .map(|_| ())

@@ -145,8 +145,9 @@ fn load(path: &Path) -> Result<Loaded, CliError> {
         path.parent().map(Path::to_path_buf).unwrap_or_default()
     };
     let loader = |file: &str| std::fs::read_to_string(base.join(file));
-    let (scenario, simulation) = ttmr_core::scenario::load(&text, &source, &default_name, &loader)
-        .map_err(|e| CliError::in_scenario(e, &text, &source))?;
+    let (scenario, simulation) =
+        ttmr_core::simulation::load(&text, &source, &default_name, &loader)
+            .map_err(|e| CliError::in_scenario(e, &text, &source))?;
     Ok(Loaded {
         scenario,
         simulation,

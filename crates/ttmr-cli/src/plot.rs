@@ -60,7 +60,7 @@ fn event_markers(record: &Record) -> Vec<(f64, String)> {
         .summary
         .events
         .iter()
-        .map(|e| (e.t, format!("{} t = {:.2} s", e.kind, e.t)))
+        .map(|e| (e.t, format!("{} t = {:.2} s", e.name(), e.t)))
         .collect()
 }
 

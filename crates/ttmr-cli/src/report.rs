@@ -97,7 +97,7 @@ pub fn table(summary: &Summary) -> String {
         summary
             .events
             .iter()
-            .map(|e| format!("{} at t = {} s ({})", e.kind, number(e.t), e.detail))
+            .map(|e| format!("{} at t = {} s ({})", e.name(), number(e.t), e.detail()))
             .collect::<Vec<_>>()
             .join("; ")
     };

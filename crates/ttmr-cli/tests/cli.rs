@@ -403,7 +403,7 @@ t_end = 1.0
     let output = run_with_stdin(ttmr().arg("run").arg("-").arg("--out").arg(&out), &resolved);
     assert_success(&output);
     let csv = read_csv(&out.join("trajectory.csv"));
-    assert!(csv.0.contains(&"hitch_angle_2".to_string()));
+    assert!(csv.0.contains(&"hitch_angle2".to_string()));
     assert!(csv.0.contains(&"psi_6".to_string()));
 }
 

@@ -2,13 +2,37 @@
 //! trailer, command saturation, and the inner loops that turn (v_c, ω_c) into wheel torques.
 
 use nalgebra::{SVector, Vector2};
+use serde::{Deserialize, Serialize};
 
 use crate::kanayama::{kanayama, tracking_error, KanayamaGains, TrackingError};
 use crate::kinematics::robot_velocity_for_trailer;
 use crate::model::DynamicTerms;
 use crate::reference::ReferenceSample;
-use crate::scenario::{InnerLoop, Track};
-use crate::vehicle::Vehicle;
+use crate::vehicle::{Robot, Vehicle};
+
+/// Which body Kanayama tracks (`control.track`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Track {
+    /// The robot's q and θ_q.
+    #[default]
+    Robot,
+    /// The (first) trailer's n and θ_n; the robot command inverts eq (4).
+    Trailer,
+}
+
+/// Inner loop from commanded (v_c, ω_c) to wheel torques (`control.inner`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InnerLoop {
+    /// Inverse dynamics that reaches the command in one control period (full τ̄_d compensation).
+    #[default]
+    Ideal,
+    /// PI on each wheel's speed.
+    Pi,
+    /// Computed torque: M̄ (bandwidth (v_c − v)) + n̄v (+ τ̄_d if `compensate_swivel`).
+    ComputedTorque,
+}
 
 /// Saturation of the velocity command.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,6 +43,17 @@ pub struct Limits {
     pub max_yaw_rate: f64,
     /// |φ̇_c| ≤ this for each wheel, rad/s (both commands scaled together).
     pub max_wheel_speed: f64,
+}
+
+impl Default for Limits {
+    /// The limits of a scenario whose `[control]` sets none (docs/scenario.md).
+    fn default() -> Self {
+        Limits {
+            max_speed: 1.5,
+            max_yaw_rate: 3.0,
+            max_wheel_speed: 20.0,
+        }
+    }
 }
 
 impl Limits {
@@ -57,6 +92,21 @@ pub struct InnerSettings {
     pub ki: f64,
     /// |τ_i| ≤ this, N·m.
     pub max_torque: f64,
+}
+
+impl Default for InnerSettings {
+    /// The inner loop of a scenario whose `[control]` sets none (docs/scenario.md): ideal, with
+    /// the computed-torque and PI gains it would use if switched, |τ_i| ≤ 30 N·m.
+    fn default() -> Self {
+        InnerSettings {
+            kind: InnerLoop::Ideal,
+            bandwidth: 20.0,
+            compensate_swivel: true,
+            kp: 10.0,
+            ki: 100.0,
+            max_torque: 30.0,
+        }
+    }
 }
 
 /// A piecewise-constant schedule of 2-vectors: value i holds until `until[i]`, zero after.
@@ -117,17 +167,6 @@ pub struct Controller {
     pub model_wheel_separation: f64,
 }
 
-/// What the controller decided at one tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Decision {
-    /// Wheel torques [τ_left, τ_right], N·m (NaN for kinematic runs).
-    pub torque: Vector2<f64>,
-    /// Commanded (v_c, ω_c) (NaN for torque schedules).
-    pub velocity_command: Vector2<f64>,
-    /// Tracking error of the tracked body (NaN without a reference).
-    pub error: TrackingError,
-}
-
 /// Pose of the tracked body for Kanayama.
 #[derive(Debug, Clone, Copy)]
 pub struct TrackedPoses {
@@ -138,6 +177,35 @@ pub struct TrackedPoses {
 }
 
 impl Controller {
+    /// A controller with its memory at zero: `command` saturated by `limits`, through `inner`
+    /// every `period` seconds, with the wheel geometry of `robot` as the controller believes it.
+    pub fn new(
+        command: Command,
+        limits: Limits,
+        inner: InnerSettings,
+        period: f64,
+        robot: &Robot,
+    ) -> Self {
+        Controller {
+            command,
+            limits,
+            inner,
+            period,
+            integral: Vector2::zeros(),
+            model_wheel_radius: robot.wheel_radius,
+            model_wheel_separation: robot.wheel_separation,
+        }
+    }
+
+    /// The command saturated by the limits with the controller's wheel geometry.
+    pub fn saturate(&self, command: Vector2<f64>) -> Vector2<f64> {
+        self.limits.apply(
+            command,
+            self.model_wheel_radius,
+            self.model_wheel_separation,
+        )
+    }
+
     /// The velocity command (v_c, ω_c) at time t, saturated, and the tracking error; `None` for
     /// a torque schedule.
     pub fn velocity_command(
@@ -180,11 +248,7 @@ impl Controller {
                 }
             }
         };
-        Some((
-            self.limits
-                .apply(raw.0, self.model_wheel_radius, self.model_wheel_separation),
-            raw.1,
-        ))
+        Some((self.saturate(raw.0), raw.1))
     }
 
     /// Wheel torques that track `command` given the model terms at the current state

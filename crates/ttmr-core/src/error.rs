@@ -3,6 +3,8 @@
 
 use thiserror::Error;
 
+use crate::location::locate_key;
+
 /// Everything that can go wrong in ttmr-core.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Error {
@@ -95,8 +97,7 @@ impl Error {
                 value,
                 rule,
             } => {
-                let location =
-                    crate::scenario::locate_key(text, &field).map(|l| format!("{source}:{l}"));
+                let location = locate_key(text, &field).map(|l| format!("{source}:{l}"));
                 Error::InvalidParameter {
                     location: location.or_else(|| Some(source.to_string())),
                     field,

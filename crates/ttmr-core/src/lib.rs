@@ -35,28 +35,52 @@
 //! [`stepper::Stepper::step`] advances one step in your own loop; docs/embedding.md covers
 //! threading, determinism, the cost of a rollout and the footprint's accuracy. The scenario-driven
 //! path is [`Scenario`] → [`Simulation::run`] → [`Record`].
-pub mod control;
-pub mod energy;
+// Layers, bottom up (docs/architecture.md): numerics, the vehicle and its state, kinematics,
+// the model, control, integration, trajectories and footprints, the control tick, the stepper,
+// scenarios, resolution, runs, sweeps. A module imports only from modules below it.
 pub mod error;
-pub mod footprint;
-pub mod integrate;
-pub mod kanayama;
-pub mod kinematics;
-pub mod model;
-pub mod reference;
-pub mod scenario;
-pub mod simulation;
-pub mod state;
-pub mod stepper;
-pub mod sweep;
+pub mod geometry;
+pub mod location;
+pub mod random;
 pub mod trig;
+pub mod validate;
+
+pub mod state;
 pub mod vehicle;
 
 pub(crate) mod chain;
+pub mod kinematics;
+
+pub mod energy;
+pub mod model;
+pub mod placement;
+
+pub mod kanayama;
+pub mod reference;
+
+pub mod control;
+
+pub mod integrate;
+
+pub mod footprint;
+pub mod sketch;
+pub mod trajectory;
+
+pub mod tick;
+
+pub mod stepper;
+
+pub mod scenario;
+
+pub mod resolve;
+
+pub mod simulation;
+
+pub mod sweep;
 
 pub use error::{Error, Result};
-pub use model::{Dynamics, Model, Terms};
+pub use model::{Dynamics, Model, Swivel, Terms};
 pub use scenario::Scenario;
-pub use simulation::{Event, Record, Simulation, Summary};
+pub use simulation::{Event, EventKind, Record, Simulation, Summary};
 pub use state::{State, StateLayout, STATE_CAPACITY};
 pub use vehicle::{Caster, Layout, Robot, Trailer, Vehicle};

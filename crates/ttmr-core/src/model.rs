@@ -17,10 +17,10 @@ use nalgebra::{DMatrix, DVector, RowSVector, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::chain::{chain_motion, FrameMotion, PointMotion};
+use crate::error::{Error, Result};
 use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
 use crate::trig::sin_cos;
 use crate::vehicle::{Trailer, Vehicle, MAX_TRAILERS};
-use crate::{Error, Result};
 
 mod single;
 
@@ -44,6 +44,27 @@ impl Dynamics {
             Dynamics::Paper => "paper",
             Dynamics::Exact => "exact",
             Dynamics::Kinematic => "kinematic",
+        }
+    }
+}
+
+/// Whether the casters' swivel effect τ̄_d (eqs 21–23; ΔM, Δn in the exact model) is modelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Swivel {
+    /// Casters carry their wheel mass off the kingpin: τ̄_d enters the dynamics.
+    #[default]
+    Modelled,
+    /// Casters are point masses at their kingpins: τ̄_d = 0.
+    Ignored,
+}
+
+impl From<bool> for Swivel {
+    /// `model.swivel_disturbance = true` → [`Swivel::Modelled`].
+    fn from(modelled: bool) -> Self {
+        if modelled {
+            Swivel::Modelled
+        } else {
+            Swivel::Ignored
         }
     }
 }
@@ -216,9 +237,10 @@ pub(crate) struct Evaluation<const U: usize> {
 }
 
 impl Model {
-    /// A model of `vehicle` (validated here) with the given dynamics and swivel-disturbance switch
-    /// (off: casters are point masses at their kingpins, τ̄_d = 0).
-    pub fn new(vehicle: Vehicle, dynamics: Dynamics, swivel_disturbance: bool) -> Result<Self> {
+    /// A model of `vehicle` (validated here) with the given dynamics, the casters' swivel effect
+    /// τ̄_d modelled or ignored.
+    pub fn new(vehicle: Vehicle, dynamics: Dynamics, swivel: Swivel) -> Result<Self> {
+        let swivel_disturbance = swivel == Swivel::Modelled;
         vehicle.validate()?;
         if dynamics == Dynamics::Kinematic
             && vehicle

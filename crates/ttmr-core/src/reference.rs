@@ -4,7 +4,31 @@
 
 use std::f64::consts::PI;
 
-use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Turning direction of a circle (`reference.direction`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Direction {
+    /// Counter-clockwise.
+    #[default]
+    Left,
+    /// Clockwise.
+    Right,
+}
+
+/// Which way the vehicle moves along a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Travel {
+    /// Facing the direction of travel.
+    #[default]
+    Forward,
+    /// Backing up: the heading is the path tangent + π and the speed negative (pushing the
+    /// trailer).
+    Reverse,
+}
 
 /// One reference sample at time t: pose of the tracked point, its forward speed and yaw rate.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -196,8 +220,8 @@ pub enum Reference {
         path: Path,
         /// Speed over time.
         profile: SpeedProfile,
-        /// Reversing: heading is the path tangent + π and the speed negative.
-        reverse: bool,
+        /// Forward, or reversing (heading is the path tangent + π and the speed negative).
+        travel: Travel,
     },
     /// Time-stamped samples, linearly interpolated (held constant past the last one).
     Samples {
@@ -209,16 +233,19 @@ pub enum Reference {
 }
 
 impl Reference {
-    /// A circle of `radius` starting at (x0, y0) with heading `heading`, turning left if `left`.
+    /// A circle of `radius` starting at (x0, y0) with heading `heading`, turning `direction`.
     pub fn circle(
         x0: f64,
         y0: f64,
         heading: f64,
         radius: f64,
-        left: bool,
+        direction: Direction,
         profile: SpeedProfile,
     ) -> Self {
-        let curvature = if left { 1.0 / radius } else { -1.0 / radius };
+        let curvature = match direction {
+            Direction::Left => 1.0 / radius,
+            Direction::Right => -1.0 / radius,
+        };
         let arc = Segment::Arc {
             x: x0,
             y: y0,
@@ -229,7 +256,7 @@ impl Reference {
         Reference::Path {
             path: Path::new(vec![arc], true),
             profile,
-            reverse: false,
+            travel: Travel::Forward,
         }
     }
 
@@ -259,13 +286,16 @@ impl Reference {
         Reference::Path {
             path: Path::new(vec![left, right], true),
             profile,
-            reverse: false,
+            travel: Travel::Forward,
         }
     }
 
-    /// A straight line from (x0, y0) along `heading`; `reverse`: driven backwards.
-    pub fn line(x0: f64, y0: f64, heading: f64, profile: SpeedProfile, reverse: bool) -> Self {
-        let direction = if reverse { heading + PI } else { heading };
+    /// A straight line from (x0, y0) along `heading`, driven forward or backward.
+    pub fn line(x0: f64, y0: f64, heading: f64, profile: SpeedProfile, travel: Travel) -> Self {
+        let direction = match travel {
+            Travel::Forward => heading,
+            Travel::Reverse => heading + PI,
+        };
         let line = Segment::Line {
             x: x0,
             y: y0,
@@ -275,7 +305,7 @@ impl Reference {
         Reference::Path {
             path: Path::new(vec![line], false),
             profile,
-            reverse,
+            travel,
         }
     }
 
@@ -338,7 +368,7 @@ impl Reference {
         Ok(Reference::Path {
             path: Path::new(segments, false),
             profile,
-            reverse: false,
+            travel: Travel::Forward,
         })
     }
 
@@ -424,7 +454,7 @@ impl Reference {
         Ok(Reference::Path {
             path: Path::new(segments, closed),
             profile,
-            reverse: false,
+            travel: Travel::Forward,
         })
     }
 
@@ -496,11 +526,11 @@ impl Reference {
             Reference::Path {
                 path,
                 profile,
-                reverse,
+                travel,
             } => {
                 let (s, v) = profile.at(t);
                 let (x, y, heading, curvature) = path.at(s);
-                if *reverse {
+                if *travel == Travel::Reverse {
                     ReferenceSample {
                         x,
                         y,

@@ -5,9 +5,12 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::control::{InnerLoop, Track};
+use crate::error::{Error, Result};
+pub use crate::location::{line_column, locate_key};
 use crate::model::Dynamics;
+pub use crate::reference::Direction;
 use crate::vehicle::{RobotOverrides, Trailer, TrailerOverrides, Vehicle};
-use crate::{Error, Result};
 
 /// A whole scenario. Every section has defaults; unknown keys are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -173,30 +176,6 @@ pub enum ControlKind {
     VelocitySchedule,
 }
 
-/// Which body Kanayama tracks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Track {
-    /// The robot's q and θ_q.
-    #[default]
-    Robot,
-    /// The (first) trailer's n and θ_n; the robot command inverts eq (4).
-    Trailer,
-}
-
-/// Inner loop from commanded (v_c, ω_c) to wheel torques.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum InnerLoop {
-    /// Inverse dynamics that reaches the command in one control period (full τ̄_d compensation).
-    #[default]
-    Ideal,
-    /// PI on each wheel's speed.
-    Pi,
-    /// Computed torque: M̄ (bandwidth (v_c − v)) + n̄v (+ τ̄_d if `compensate_swivel`).
-    ComputedTorque,
-}
-
 /// One piece of a schedule: holds until `until` (s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -281,17 +260,6 @@ pub enum ReferenceKind {
     ReverseLine,
     /// Samples from a CSV file (t, x, y and optionally theta, v, omega).
     Csv,
-}
-
-/// Turning direction of a circle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Direction {
-    /// Counter-clockwise.
-    #[default]
-    Left,
-    /// Clockwise.
-    Right,
 }
 
 /// `[reference]`: one flat table; keys that do not apply to `type` are errors.
@@ -420,71 +388,6 @@ pub struct DisturbanceSpec {
     pub payload_offset: f64,
     /// Seed of the noise stream.
     pub seed: u64,
-}
-
-/// Reads a scenario the way every front end does: parses `text` (read from `source`, used in
-/// error locations as `source:line:column`), names it `default_name` unless it has a name,
-/// loads what it references through `loader` (paths as written; the front end resolves them
-/// relative to the file) and builds the [`crate::Simulation`], every error located in the text.
-pub fn load(
-    text: &str,
-    source: &str,
-    default_name: &str,
-    loader: &dyn Fn(&str) -> std::io::Result<String>,
-) -> Result<(Scenario, crate::Simulation)> {
-    let mut scenario = Scenario::from_toml_str(text).map_err(|e| e.locate(text, source))?;
-    if scenario.name.is_none() {
-        scenario.name = Some(default_name.to_string());
-    }
-    scenario
-        .resolve(loader)
-        .map_err(|e| e.locate(text, source))?;
-    let simulation = crate::Simulation::new(&scenario).map_err(|e| e.locate(text, source))?;
-    Ok((scenario, simulation))
-}
-
-/// Byte offset → "line:column" (1-based).
-pub fn line_column(text: &str, offset: usize) -> String {
-    let offset = offset.min(text.len());
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let column = before
-        .rfind('\n')
-        .map(|i| before[i + 1..].chars().count())
-        .unwrap_or(before.chars().count())
-        + 1;
-    format!("{line}:{column}")
-}
-
-/// Finds the span of a dotted key (e.g. `vehicle.trailer.caster.trail`, `vehicle.trailers[1].width`)
-/// in TOML text, for error messages.
-pub fn locate_key(text: &str, dotted: &str) -> Option<String> {
-    use toml::de::{DeTable, DeValue};
-    let document = DeTable::parse(text).ok()?;
-    let mut table = document.get_ref();
-    let mut span = None;
-    let parts: Vec<&str> = dotted.split('.').collect();
-    for (i, part) in parts.iter().enumerate() {
-        let (name, index) = match part.find('[') {
-            Some(open) => (
-                &part[..open],
-                part[open + 1..part.len() - 1].parse::<usize>().ok(),
-            ),
-            None => (*part, None),
-        };
-        let (key, value) = table.iter().find(|(k, _)| k.get_ref() == name)?;
-        span = Some(key.span());
-        let mut value = value.get_ref();
-        if let (Some(index), DeValue::Array(items)) = (index, value) {
-            value = items.get(index)?.get_ref();
-        }
-        match value {
-            DeValue::Table(inner) if i + 1 < parts.len() => table = inner,
-            _ if i + 1 < parts.len() => return None,
-            _ => {}
-        }
-    }
-    span.map(|s| line_column(text, s.start))
 }
 
 impl Scenario {

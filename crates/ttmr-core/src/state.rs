@@ -134,3 +134,28 @@ impl StateLayout {
         format!("[{}]", self.names().join(", "))
     }
 }
+
+/// A computation generic over the number of generalized speeds `U` and the state vector's size
+/// `N`, run by [`with_sizes`] at the sizes of a layout.
+pub(crate) trait SizedCall {
+    /// What the computation returns.
+    type Output;
+    /// Runs it with `U` speeds in a state vector of `N ≥ layout.len()` slots.
+    fn call<const U: usize, const N: usize>(self) -> Self::Output;
+}
+
+/// Runs `call` at the sizes of `layout`: the one-trailer layouts' exact state lengths (8, 10 and
+/// 11 components: the vector arithmetic of the integrators is a third of the capacity's), every
+/// other layout at [`STATE_CAPACITY`]. The one place where a layout picks its sizes.
+pub(crate) fn with_sizes<C: SizedCall>(layout: &StateLayout, call: C) -> C::Output {
+    match (layout.speeds, layout.len()) {
+        (2, 8) => call.call::<2, 8>(),
+        (2, 10) => call.call::<2, 10>(),
+        (3, 11) => call.call::<3, 11>(),
+        (2, _) => call.call::<2, STATE_CAPACITY>(),
+        (3, _) => call.call::<3, STATE_CAPACITY>(),
+        (4, _) => call.call::<4, STATE_CAPACITY>(),
+        (5, _) => call.call::<5, STATE_CAPACITY>(),
+        _ => call.call::<6, STATE_CAPACITY>(),
+    }
+}

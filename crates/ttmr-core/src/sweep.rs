@@ -6,9 +6,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{Error, Result};
+use crate::random::{box_muller, mix, unit_interval, GOLDEN_GAMMA};
 use crate::scenario::{line_column, Scenario};
-use crate::simulation::{Record, Simulation, Summary};
-use crate::{Error, Result};
+use crate::simulation::{EventKind, Record, Simulation, Summary};
 
 /// One `[[vary]]` entry as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -124,7 +125,11 @@ impl RunRow {
         let Some(s) = &self.summary else {
             return [None; METRICS.len()];
         };
-        let jackknife = s.events.iter().find(|e| e.kind == "jackknife").map(|e| e.t);
+        let jackknife = s
+            .events
+            .iter()
+            .find(|e| matches!(e.kind, EventKind::Jackknife { .. }))
+            .map(|e| e.t);
         [
             Some(s.t_reached),
             s.rms_tracking_error,
@@ -146,24 +151,17 @@ impl RunRow {
     }
 }
 
-/// SplitMix64 finaliser: the counter-based generator of every draw.
-fn mix(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Uniform in (0, 1) from (seed, run, axis, draw).
 fn uniform(seed: u64, run: usize, axis: usize, draw: u64) -> f64 {
-    let mut h = mix(seed ^ 0x9E37_79B9_7F4A_7C15);
+    let mut h = mix(seed ^ GOLDEN_GAMMA);
     h = mix(h ^ run as u64);
     h = mix(h ^ ((axis as u64) << 32 | draw));
-    ((h >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    unit_interval(h)
 }
 
 fn standard_normal(seed: u64, run: usize, axis: usize) -> f64 {
     let (u1, u2) = (uniform(seed, run, axis, 0), uniform(seed, run, axis, 1));
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    box_muller(u1, u2, 1.0).0
 }
 
 /// Sets a dotted key (`a.b.c`, `a.list[2].c`) in a TOML table, creating tables on the way.
@@ -586,7 +584,7 @@ fn unreachable_axis() -> Result<Distribution> {
 pub fn run_batch(
     simulations: &[Simulation],
     threads: Option<usize>,
-) -> Result<Vec<Result<crate::Record>>> {
+) -> Result<Vec<Result<Record>>> {
     use rayon::prelude::*;
     Ok(thread_pool(threads)?.install(|| simulations.par_iter().map(|s| s.run()).collect()))
 }

@@ -5,7 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Error, Result};
+use crate::error::{Error, Result};
+use crate::validate;
 
 /// The most trailers a chain may have (fixed-size state storage in the hot path).
 pub const MAX_TRAILERS: usize = 4;
@@ -437,39 +438,15 @@ impl Vehicle {
 }
 
 fn finite(prefix: &str, key: &str, value: f64) -> Result<()> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            format!("{prefix}.{key}"),
-            value,
-            "must be a finite number",
-        ))
-    }
+    validate::finite(&format!("{prefix}.{key}"), value).map(drop)
 }
 
 fn positive(prefix: &str, key: &str, value: f64, unit: &str) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            format!("{prefix}.{key}"),
-            value,
-            format!("must be > 0 {unit}"),
-        ))
-    }
+    validate::positive(&format!("{prefix}.{key}"), value, unit).map(drop)
 }
 
 fn non_negative(prefix: &str, key: &str, value: f64, unit: &str) -> Result<()> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            format!("{prefix}.{key}"),
-            value,
-            format!("must be ≥ 0 {unit}"),
-        ))
-    }
+    validate::non_negative(&format!("{prefix}.{key}"), value, unit).map(drop)
 }
 
 #[cfg(test)]

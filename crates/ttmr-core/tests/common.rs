@@ -22,7 +22,7 @@ impl Rng {
 }
 
 pub fn model(layout: Layout, dynamics: Dynamics, swivel: bool) -> Model {
-    Model::new(Vehicle::paper(layout), dynamics, swivel).expect("paper vehicle is valid")
+    Model::new(Vehicle::paper(layout), dynamics, swivel.into()).expect("paper vehicle is valid")
 }
 
 /// A chain of `n` trailers of the given layouts behind the paper robot.

@@ -4,7 +4,7 @@
 use nalgebra::Vector2;
 use serde_json::Value;
 use ttmr_core::energy::kinetic_energy;
-use ttmr_core::{Dynamics, Layout, Model, Vehicle};
+use ttmr_core::{Dynamics, Layout, Model, Swivel, Vehicle};
 
 fn load(name: &str) -> Value {
     let path = format!("{}/../../tools/derive/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -78,8 +78,8 @@ fn check(file: &str, dynamics: Dynamics) -> usize {
         };
         let mut worst: f64 = 0.0;
         for case in cases.as_array().expect("list") {
-            let model =
-                Model::new(vehicle(layout, &case["params"]), dynamics, true).expect("model");
+            let model = Model::new(vehicle(layout, &case["params"]), dynamics, Swivel::Modelled)
+                .expect("model");
             let state = flat(&case["state"]);
             let terms = model.terms(&state, &Vector2::zeros()).expect("terms");
             // The derivation gives the whole model; ttmr splits off τ̄_d = ΔM v̇ + Δn.

@@ -7,7 +7,7 @@ use common::*;
 use nalgebra::Vector2;
 use ttmr_core::energy::kinetic_energy;
 use ttmr_core::kinematics::{steady_circle_hitch_angle, steady_circle_radius_of_n};
-use ttmr_core::{Dynamics, Layout, Model, Scenario, Simulation, State, Vehicle};
+use ttmr_core::{Dynamics, Layout, Model, Scenario, Simulation, State, Swivel, Vehicle};
 
 fn spinning_state(model: &Model) -> State {
     let l = model.layout();
@@ -67,7 +67,7 @@ fn exact_kinetic_energy_is_conserved_for_every_layout_and_chain() {
         ),
     ];
     for (name, vehicle) in cases {
-        let m = Model::new(vehicle, Dynamics::Exact, true).expect("model");
+        let m = Model::new(vehicle, Dynamics::Exact, Swivel::Modelled).expect("model");
         let (drift, _) = energy_drift(&m, 20.0);
         println!("exact, {name}: max relative energy drift over 20 s = {drift:.3e}");
         assert!(drift < 1e-10, "{name}: {drift:e}");
@@ -87,7 +87,7 @@ fn friction_never_increases_kinetic_energy() {
         caster.rolling_resistance = 20.0;
         caster.rolling_resistance_coulomb = 2.0;
         caster.swivel_friction = 0.5;
-        let m = Model::new(vehicle, Dynamics::Exact, true).expect("model");
+        let m = Model::new(vehicle, Dynamics::Exact, Swivel::Modelled).expect("model");
         let y0 = spinning_state(&m);
         let e0 = kinetic_energy(&m, &active(&m, &y0));
         let (_, increased) = energy_drift(&m, 10.0);
@@ -110,8 +110,8 @@ fn exact_equals_paper_when_casters_are_massless() {
         t.caster.spin_inertia = 0.0;
         t.caster.yaw_inertia = 0.0;
         t.fixed_wheel_spin_inertia = 0.0; // the paper carries no fixed-wheel spin inertia
-        let exact = Model::new(vehicle.clone(), Dynamics::Exact, true).expect("exact");
-        let paper = Model::new(vehicle, Dynamics::Paper, true).expect("paper");
+        let exact = Model::new(vehicle.clone(), Dynamics::Exact, Swivel::Modelled).expect("exact");
+        let paper = Model::new(vehicle, Dynamics::Paper, Swivel::Modelled).expect("paper");
         for _ in 0..200 {
             let y = random_state(&exact, &mut rng);
             let s = active(&exact, &y);
@@ -268,7 +268,7 @@ fn free_trailer_steady_circle_matches_yaw_moment_balance_about_the_hitch() {
 #[test]
 fn two_trailer_chain_on_a_steady_circle_matches_the_closed_form_recursion() {
     let vehicle = chain(&[Layout::FixedCasters, Layout::FourCasters]);
-    let m = Model::new(vehicle.clone(), Dynamics::Kinematic, true).expect("model");
+    let m = Model::new(vehicle.clone(), Dynamics::Kinematic, Swivel::Modelled).expect("model");
     let l = m.layout().clone();
     let radius = 6.0;
     let input = Vector2::new(0.5, 0.5 / radius);

@@ -10,7 +10,7 @@ use ttmr_core::kinematics::{
     caster_contact_velocity, constraint_rows, poses, s_matrix, steady_circle_hitch_angle,
     swivel_rate, trailer_velocity_map, velocity_from_wheel_rates, wheel_rates_from_velocity,
 };
-use ttmr_core::{Dynamics, Layout, Model, State, Vehicle};
+use ttmr_core::{Dynamics, Layout, Model, State, Swivel, Vehicle};
 
 const LAYOUTS: [Layout; 2] = [Layout::FixedCasters, Layout::FourCasters];
 
@@ -243,7 +243,12 @@ fn steady_circle_hitch_angle_matches_closed_form() {
     let expected = -0.053186475;
     assert!((steady_circle_hitch_angle(23.5, 0.5, 0.75) - expected).abs() < 5e-10);
     for layout in LAYOUTS {
-        let m = Model::new(Vehicle::paper(layout), Dynamics::Kinematic, true).expect("model");
+        let m = Model::new(
+            Vehicle::paper(layout),
+            Dynamics::Kinematic,
+            Swivel::Modelled,
+        )
+        .expect("model");
         let speed = 0.5;
         let input = Vector2::new(speed, speed / 23.5);
         let mut y = State::zeros();

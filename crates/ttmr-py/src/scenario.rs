@@ -46,7 +46,7 @@ fn load(
     loader: &dyn Fn(&str) -> std::io::Result<String>,
 ) -> PyResult<PyScenario> {
     core(py, || {
-        ttmr_core::scenario::load(text, source, default_name, loader)
+        ttmr_core::simulation::load(text, source, default_name, loader)
             .map(|(inner, _)| PyScenario { inner })
     })
 }
@@ -105,7 +105,7 @@ impl PyScenario {
         })?;
         let cwd = std::env::current_dir().unwrap_or_default();
         core(py, || {
-            ttmr_core::scenario::load(&text, "<dict>", "scenario", &loader_in(cwd))
+            ttmr_core::simulation::load(&text, "<dict>", "scenario", &loader_in(cwd))
                 .map(|(inner, _)| PyScenario { inner })
                 .map_err(|e| locate_in_dict(e, &text))
         })

@@ -16,7 +16,7 @@
 use nalgebra::SVector;
 
 use super::{locate_event, Stats, StepInfo};
-use crate::{Error, Result};
+use crate::error::{Error, Result};
 
 // Dormand–Prince 5(4) tableau (Hairer's CDOPRI).
 const C2: f64 = 0.2;

@@ -560,7 +560,8 @@ mod tests {
                     for friction in [false, true] {
                         for _ in 0..40 {
                             let vehicle = vehicle(layout, &mut rng, friction);
-                            let model = Model::new(vehicle, dynamics, swivel).expect("model");
+                            let model =
+                                Model::new(vehicle, dynamics, swivel.into()).expect("model");
                             let single = model.single.expect("one-trailer path");
                             let mut y = State::zeros();
                             for k in 0..model.layout().len() {

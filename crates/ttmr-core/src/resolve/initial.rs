@@ -1,0 +1,121 @@
+//! `[initial]` → the state a run starts from.
+
+use crate::control::Track;
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::placement::{place, CasterHeadings, Placement};
+use crate::reference::Reference;
+use crate::scenario::Scenario;
+use crate::state::State;
+
+/// The initial state: the tracked body on the reference at rest unless `[initial]` says
+/// otherwise; casters aligned with their rolling direction.
+pub(super) fn initial_state(
+    scenario: &Scenario,
+    model: &Model,
+    reference: Option<&Reference>,
+    track: Track,
+) -> Result<State> {
+    let init = &scenario.initial;
+    let vehicle = model.vehicle();
+    let layout = model.layout();
+    let finite = |field: &str, v: Option<f64>| -> Result<Option<f64>> {
+        match v {
+            Some(x) if !x.is_finite() => Err(Error::invalid(
+                format!("initial.{field}"),
+                x,
+                "must be finite",
+            )),
+            other => Ok(other),
+        }
+    };
+    let hitch_angles: Vec<f64> = match (&init.hitch_angle, &init.hitch_angles) {
+        (Some(_), Some(_)) => {
+            return Err(Error::scenario(
+                "initial: give hitch_angle (one trailer) or hitch_angles (a chain), not both",
+            ))
+        }
+        (Some(a), None) => vec![*a],
+        (None, Some(list)) => list.clone(),
+        (None, None) => vec![],
+    };
+    if hitch_angles.len() > layout.trailers {
+        return Err(Error::invalid(
+            "initial.hitch_angles",
+            format!("{hitch_angles:?}"),
+            format!("at most one angle per trailer ({})", layout.trailers),
+        ));
+    }
+    if hitch_angles.iter().any(|a| !a.is_finite()) {
+        return Err(Error::invalid(
+            "initial.hitch_angles",
+            format!("{hitch_angles:?}"),
+            "must be finite",
+        ));
+    }
+    let hitch = |i: usize| hitch_angles.get(i).copied().unwrap_or(0.0);
+    let start = reference.map(|r| r.sample(0.0));
+    let (x_q, y_q, theta_q);
+    let trailer_first = track == Track::Trailer
+        && init.x_q.is_none()
+        && init.y_q.is_none()
+        && init.theta_q.is_none();
+    if let (true, Some(s)) = (trailer_first, start) {
+        // Trailer n on the reference: θ_n = θ_r, robot ahead of it.
+        let theta_n = s.theta;
+        theta_q = theta_n - hitch(0);
+        let r_pn = vehicle.trailers[0].hitch_to_axle;
+        let r_qp = vehicle.robot.hitch_offset;
+        x_q = s.x + r_pn * theta_n.cos() + r_qp * theta_q.cos();
+        y_q = s.y + r_pn * theta_n.sin() + r_qp * theta_q.sin();
+    } else {
+        let s = start.unwrap_or_default();
+        x_q = finite("x_q", init.x_q)?.unwrap_or(s.x);
+        y_q = finite("y_q", init.y_q)?.unwrap_or(s.y);
+        theta_q = finite("theta_q", init.theta_q)?.unwrap_or(s.theta);
+    }
+    let v_q = finite("v_q", init.v_q)?.unwrap_or(0.0);
+    let omega_q = finite("omega_q", init.omega_q)?.unwrap_or(0.0);
+    // Free trailers: ω_n as if n did not slip, unless given.
+    let given_omega_n = init.omega_n.clone().unwrap_or_default();
+    let free_count = layout.free_yaw.iter().filter(|f| **f).count();
+    if given_omega_n.len() > free_count {
+        return Err(Error::invalid(
+            "initial.omega_n",
+            format!("{given_omega_n:?}"),
+            format!("the vehicle has {free_count} free-yaw trailer(s)"),
+        ));
+    }
+    let casters = match &init.psi {
+        Some(psi) => {
+            if psi.len() != layout.casters {
+                return Err(Error::invalid(
+                    "initial.psi",
+                    format!("{psi:?}"),
+                    format!("needs one heading per caster ({})", layout.casters),
+                ));
+            }
+            if psi.iter().any(|p| !p.is_finite()) {
+                return Err(Error::invalid(
+                    "initial.psi",
+                    format!("{psi:?}"),
+                    "must be finite",
+                ));
+            }
+            CasterHeadings::Given(psi)
+        }
+        None => CasterHeadings::Rolling {
+            backwards: v_q < 0.0 || (v_q == 0.0 && start.map(|s| s.speed < 0.0).unwrap_or(false)),
+        },
+    };
+    Ok(place(
+        model,
+        &Placement {
+            robot_pose: [x_q, y_q, theta_q],
+            hitch_angles: &hitch_angles,
+            speeds: [v_q, omega_q],
+            trailer_yaw_rates: &given_omega_n,
+            casters,
+        },
+    ))
+}

@@ -1,0 +1,257 @@
+//! A run: scenario → [`resolve`](crate::resolve) → tick loop → [`Record`] with its [`Summary`].
+//!
+//! The controller is sampled every `integrator.dt` (zero-order hold); each period is one
+//! [control tick](crate::tick): decide at the tick start, record, integrate by one RK4 step or
+//! adaptively by Dormand–Prince. A jackknife (|Δθ| beyond the limit) stops the run with an event
+//! located on the integrator's dense output (RK4: linear interpolation within the step).
+
+mod events;
+mod metrics;
+mod record;
+
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use nalgebra::{SVector, Vector2};
+
+use crate::control::{InnerSettings, Limits};
+use crate::energy::kinetic_energy;
+use crate::error::{Error, Result};
+use crate::integrate::{Dopri5, Dopri5Settings};
+use crate::model::{Dynamics, Model};
+use crate::random::Stream;
+use crate::reference::Reference;
+use crate::resolve::{resolve, Resolved};
+use crate::scenario::{Method, Scenario};
+use crate::state::{with_sizes, SizedCall};
+use crate::tick::{advance, decide, worst_hitch, Drive, Integrator, Plant, TorqueDisturbance};
+
+pub use events::{Event, EventKind};
+pub use metrics::Summary;
+pub use record::{columns, trailer_column, Record};
+
+use metrics::{Ending, Stats};
+use record::Observed;
+
+/// Reads a scenario the way every front end does: parses `text` (read from `source`, used in
+/// error locations as `source:line:column`), names it `default_name` unless it has a name,
+/// loads what it references through `loader` (paths as written; the front end resolves them
+/// relative to the file) and builds the [`Simulation`], every error located in the text.
+pub fn load(
+    text: &str,
+    source: &str,
+    default_name: &str,
+    loader: &dyn Fn(&str) -> std::io::Result<String>,
+) -> Result<(Scenario, Simulation)> {
+    let mut scenario = Scenario::from_toml_str(text).map_err(|e| e.locate(text, source))?;
+    if scenario.name.is_none() {
+        scenario.name = Some(default_name.to_string());
+    }
+    scenario
+        .resolve(loader)
+        .map_err(|e| e.locate(text, source))?;
+    let simulation = Simulation::new(&scenario).map_err(|e| e.locate(text, source))?;
+    Ok((scenario, simulation))
+}
+
+/// A ready-to-run simulation built from a [`Scenario`].
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    resolved: Resolved,
+}
+
+impl Simulation {
+    /// Builds a run from a scenario whose referenced files are already loaded
+    /// ([`Scenario::resolve`]); every inconsistency is reported before anything runs.
+    pub fn new(scenario: &Scenario) -> Result<Self> {
+        Ok(Simulation {
+            resolved: resolve(scenario)?,
+        })
+    }
+
+    /// Everything the run uses, resolved from the scenario.
+    pub fn resolved(&self) -> &Resolved {
+        &self.resolved
+    }
+
+    /// The plant model.
+    pub fn model(&self) -> &Model {
+        &self.resolved.plant
+    }
+
+    /// The initial state (layout order).
+    pub fn initial_state(&self) -> &[f64] {
+        &self.resolved.initial.as_slice()[..self.resolved.plant.layout().len()]
+    }
+
+    /// End time, s.
+    pub fn t_end(&self) -> f64 {
+        self.resolved.stop.t_end
+    }
+
+    /// The command saturation in force (`[control]` limits with their defaults filled).
+    pub fn limits(&self) -> &Limits {
+        &self.resolved.controller.limits
+    }
+
+    /// The inner-loop settings in force (`[control]` with its defaults filled).
+    pub fn inner_settings(&self) -> &InnerSettings {
+        &self.resolved.controller.inner
+    }
+
+    /// |Δθ| that stops the run with a jackknife event, rad.
+    pub fn jackknife_angle(&self) -> f64 {
+        self.resolved.stop.jackknife_angle
+    }
+
+    /// The reference, if any.
+    pub fn reference(&self) -> Option<&Reference> {
+        self.resolved.reference.as_ref()
+    }
+
+    /// Runs to the end (or an event).
+    pub fn run(&self) -> Result<Record> {
+        self.run_with_progress(&mut |_| ControlFlow::Continue(()))
+    }
+
+    /// Runs, calling `progress(t)` after every control tick; a `ControlFlow::Break` from it stops
+    /// the run with [`Error::Interrupted`] (how Ctrl-C reaches a run).
+    pub fn run_with_progress(
+        &self,
+        progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
+    ) -> Result<Record> {
+        with_sizes(
+            self.resolved.plant.layout(),
+            Run {
+                resolved: &self.resolved,
+                progress,
+            },
+        )
+    }
+}
+
+/// The tick loop at the sizes of the plant's layout.
+struct Run<'a, 'p> {
+    resolved: &'a Resolved,
+    progress: &'p mut dyn FnMut(f64) -> ControlFlow<()>,
+}
+
+impl SizedCall for Run<'_, '_> {
+    type Output = Result<Record>;
+
+    fn call<const U: usize, const N: usize>(self) -> Result<Record> {
+        let Run { resolved, progress } = self;
+        let wall = Instant::now();
+        let model = &resolved.plant;
+        let layout = model.layout();
+        let dim = layout.len();
+        let kinematic = model.dynamics() == Dynamics::Kinematic;
+        let (dt, t_end) = (resolved.integrator.dt, resolved.stop.t_end);
+        let jackknife_angle = resolved.stop.jackknife_angle;
+        let plant = Plant {
+            model,
+            controller_model: (model.vehicle() != resolved.controller_model.vehicle())
+                .then_some(&resolved.controller_model),
+        };
+        let mut record = Record::for_layout(layout);
+        let mut controller = resolved.controller.clone();
+        let mut disturbance = TorqueDisturbance {
+            bias: resolved.torque_noise.bias,
+            sigma: resolved.torque_noise.sigma,
+            noise: Stream::new(resolved.torque_noise.seed),
+        };
+        let mut integrator = match resolved.integrator.method {
+            Method::Dopri5 => Integrator::Dopri5(Box::new(Dopri5::<N>::new(Dopri5Settings {
+                rtol: resolved.integrator.rtol,
+                atol: resolved.integrator.atol,
+                h_max: dt,
+                dim,
+                ..Default::default()
+            })?)),
+            Method::Rk4 => Integrator::Rk4,
+        };
+        let drive = Drive::Controller(resolved.reference.as_ref());
+        let last_tick = (t_end / dt).ceil() as u64;
+        let mut stats = Stats::new(dt, kinematic, controller.inner.max_torque);
+        let mut y = SVector::<f64, N>::from_fn(|i, _| resolved.initial[i]);
+        let mut t = 0.0;
+        let mut tick: u64 = 0;
+        let mut evaluations: u64 = 0;
+        let mut events = Vec::new();
+        loop {
+            let h = (t_end - t).min(dt);
+            let last = h <= dt * 1e-9;
+            let decision =
+                decide::<U, N>(plant, &mut controller, drive, Some(&mut disturbance), t, &y);
+            let power = {
+                let robot = &model.vehicle().robot;
+                let half = robot.wheel_separation / 2.0;
+                let (v, w) = (decision.speeds[0], decision.speeds[1]);
+                let torque = decision.torque;
+                (torque[0] * (v - half * w) + torque[1] * (v + half * w)) / robot.wheel_radius
+            };
+            stats.observe(&decision, layout, power, last);
+            if tick % resolved.record_every == 0 || last {
+                record.push(model, t, &decision);
+            }
+            if last {
+                break;
+            }
+            let t_next = if tick + 1 == last_tick { t_end } else { t + h };
+            let advanced = advance(
+                model,
+                &decision,
+                &mut integrator,
+                t,
+                (t_next, t_next - t),
+                Some(jackknife_angle),
+            )?;
+            evaluations += advanced.evaluations;
+            y = advanced.state;
+            tick += 1;
+            t = if t_next >= t_end {
+                t_end
+            } else {
+                tick as f64 * dt
+            };
+            if progress(t).is_break() {
+                return Err(Error::Interrupted { t });
+            }
+            if let Some((t_event, y_event)) = advanced.jackknife {
+                let (trailer, hitch_angle) = worst_hitch(&y_event, layout);
+                events.push(Event {
+                    kind: EventKind::Jackknife {
+                        trailer,
+                        hitch_angle,
+                    },
+                    t: t_event,
+                });
+                y = y_event;
+                t = t_event;
+                let observed = Observed {
+                    state: &y,
+                    robot_position: model.evaluate::<U, N>(&y, &Vector2::zeros()).robot_position,
+                    reference: resolved.reference.as_ref().map(|r| r.sample(t)),
+                };
+                stats.max_hitch = stats.max_hitch.max(hitch_angle.abs());
+                record.push_state(model, t, &observed, &decision);
+                break;
+            }
+        }
+        let final_state = &y.as_slice()[..dim];
+        let ending = Ending {
+            name: &resolved.name,
+            t_end,
+            t_reached: t,
+            ticks: tick,
+            evaluations,
+            final_kinetic_energy: kinetic_energy(model, final_state),
+            events,
+            kinematic,
+            reference: resolved.reference.as_ref(),
+        };
+        record.summary = stats.finish(ending, &record, layout.trailers);
+        record.summary.wall_time_s = wall.elapsed().as_secs_f64();
+        Ok(record)
+    }
+}

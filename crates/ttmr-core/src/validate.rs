@@ -1,0 +1,57 @@
+//! The one validation style of the core: a number is checked where it enters (a scenario key, a
+//! vehicle parameter, a stepper setting) against a rule, and a failure names the key, the value
+//! and the rule ([`Error::InvalidParameter`]).
+
+use crate::error::{Error, Result};
+
+/// `value` if it is finite and `ok` holds, else an error naming `field`, the value and `rule`
+/// (e.g. "must be > 0 m").
+pub fn check(field: &str, value: f64, rule: &str, ok: impl Fn(f64) -> bool) -> Result<f64> {
+    if value.is_finite() && ok(value) {
+        Ok(value)
+    } else {
+        Err(Error::invalid(field, value, rule))
+    }
+}
+
+/// An optional setting: `value` or, when absent, `default`, checked as by [`check`].
+pub fn setting(
+    field: &str,
+    value: Option<f64>,
+    default: f64,
+    rule: &str,
+    ok: impl Fn(f64) -> bool,
+) -> Result<f64> {
+    check(field, value.unwrap_or(default), rule, ok)
+}
+
+/// A setting that `kind` requires, checked as by [`check`].
+pub fn required(
+    field: &str,
+    value: Option<f64>,
+    kind: &str,
+    rule: &str,
+    ok: impl Fn(f64) -> bool,
+) -> Result<f64> {
+    let Some(v) = value else {
+        return Err(Error::scenario(format!(
+            "{field} is required for type {kind:?}"
+        )));
+    };
+    check(field, v, rule, ok)
+}
+
+/// A finite number.
+pub fn finite(field: &str, value: f64) -> Result<f64> {
+    check(field, value, "must be a finite number", |_| true)
+}
+
+/// A number > 0 (in `unit`).
+pub fn positive(field: &str, value: f64, unit: &str) -> Result<f64> {
+    check(field, value, &format!("must be > 0 {unit}"), |v| v > 0.0)
+}
+
+/// A number ≥ 0 (in `unit`).
+pub fn non_negative(field: &str, value: f64, unit: &str) -> Result<f64> {
+    check(field, value, &format!("must be ≥ 0 {unit}"), |v| v >= 0.0)
+}
