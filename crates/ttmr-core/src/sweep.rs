@@ -4,6 +4,13 @@
 //! stream, whatever the thread count or machine: every draw is a counter-based hash of
 //! (seed, i, axis, draw).
 
+#[cfg(feature = "parallel")]
+use std::ops::ControlFlow;
+#[cfg(feature = "parallel")]
+use std::sync::atomic::{AtomicBool, Ordering};
+#[cfg(feature = "parallel")]
+use std::sync::Mutex;
+
 use serde::{Deserialize, Serialize};
 
 use crate::scenario::{line_column, Scenario};
@@ -554,7 +561,22 @@ impl Sweep {
         threads: Option<usize>,
         on_row: &(dyn Fn(RunRow) + Sync),
     ) -> Result<()> {
-        self.run_many_recorded(runs, threads, &|row, _| on_row(row))
+        self.run_many_until(runs, threads, &AtomicBool::new(false), on_row)
+    }
+
+    /// [`Sweep::run_many`] that stops early once `cancel` is set (checked before each run and
+    /// after every control tick of a run): the runs it stopped or never started get no row, and
+    /// it returns [`Error::Interrupted`] (with the furthest time a stopped run reached, 0 if none
+    /// had started). Rows of runs that finished are the ones `run_many` gives.
+    #[cfg(feature = "parallel")]
+    pub fn run_many_until(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        cancel: &AtomicBool,
+        on_row: &(dyn Fn(RunRow) + Sync),
+    ) -> Result<()> {
+        self.run_many_recorded_until(runs, threads, cancel, &|row, _| on_row(row))
     }
 
     /// [`Sweep::run_many`] that also hands `on_run` each run's trajectory (None when it failed).
@@ -565,14 +587,92 @@ impl Sweep {
         threads: Option<usize>,
         on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
     ) -> Result<()> {
+        self.run_many_recorded_until(runs, threads, &AtomicBool::new(false), on_run)
+    }
+
+    /// [`Sweep::run_many_recorded`] that stops early once `cancel` is set, as
+    /// [`Sweep::run_many_until`] does.
+    #[cfg(feature = "parallel")]
+    pub fn run_many_recorded_until(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        cancel: &AtomicBool,
+        on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
+    ) -> Result<()> {
         use rayon::prelude::*;
+        let stopped = Stopped::default();
         thread_pool(threads)?.install(|| {
-            runs.par_iter().for_each(|&i| {
-                let (row, record) = self.run_recorded(i);
-                on_run(row, record)
+            runs.par_iter().for_each(|&run| {
+                if cancel.load(Ordering::Relaxed) {
+                    stopped.at(0.0);
+                    return;
+                }
+                let parameters = self.parameters(run);
+                let outcome = self
+                    .scenario(run)
+                    .and_then(|s| Simulation::new(&s))
+                    .and_then(|sim| sim.run_with_progress(&mut until(cancel)));
+                match outcome {
+                    Ok(record) => on_run(
+                        RunRow {
+                            run,
+                            parameters,
+                            summary: Some(record.summary.clone()),
+                            error: None,
+                        },
+                        Some(record),
+                    ),
+                    Err(Error::Interrupted { t }) => stopped.at(t),
+                    Err(e) => on_run(
+                        RunRow {
+                            run,
+                            parameters,
+                            summary: None,
+                            error: Some(e.to_string()),
+                        },
+                        None,
+                    ),
+                }
             })
         });
-        Ok(())
+        stopped.result()
+    }
+}
+
+/// A progress callback for [`Simulation::run_with_progress`] that stops the run once `cancel` is
+/// set.
+#[cfg(feature = "parallel")]
+fn until(cancel: &AtomicBool) -> impl FnMut(f64) -> ControlFlow<()> + '_ {
+    move |_| {
+        if cancel.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+}
+
+/// Whether a cancelled batch stopped (or skipped) any run, and the furthest time one reached.
+#[cfg(feature = "parallel")]
+#[derive(Default)]
+struct Stopped(Mutex<Option<f64>>);
+
+#[cfg(feature = "parallel")]
+impl Stopped {
+    fn at(&self, t: f64) {
+        if let Ok(mut furthest) = self.0.lock() {
+            *furthest = Some(furthest.map_or(t, |f| f.max(t)));
+        }
+    }
+
+    fn result(self) -> Result<()> {
+        match self.0.into_inner() {
+            Ok(None) => Ok(()),
+            Ok(Some(t)) => Err(Error::Interrupted { t }),
+            // A poisoned lock means a run panicked while recording its stop: it was stopped.
+            Err(_) => Err(Error::Interrupted { t: 0.0 }),
+        }
     }
 }
 
@@ -587,8 +687,37 @@ pub fn run_batch(
     simulations: &[Simulation],
     threads: Option<usize>,
 ) -> Result<Vec<Result<crate::Record>>> {
+    run_batch_until(simulations, threads, &AtomicBool::new(false))
+}
+
+/// [`run_batch`] that stops early once `cancel` is set (checked before each run and after every
+/// control tick): then it returns [`Error::Interrupted`] (with the furthest time a stopped run
+/// reached, 0 if none had started) instead of the results.
+#[cfg(feature = "parallel")]
+pub fn run_batch_until(
+    simulations: &[Simulation],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+) -> Result<Vec<Result<crate::Record>>> {
     use rayon::prelude::*;
-    Ok(thread_pool(threads)?.install(|| simulations.par_iter().map(|s| s.run()).collect()))
+    let stopped = Stopped::default();
+    let results = thread_pool(threads)?.install(|| {
+        simulations
+            .par_iter()
+            .map(|s| {
+                if cancel.load(Ordering::Relaxed) {
+                    stopped.at(0.0);
+                    return Err(Error::Interrupted { t: 0.0 });
+                }
+                let result = s.run_with_progress(&mut until(cancel));
+                if let Err(Error::Interrupted { t }) = result {
+                    stopped.at(t);
+                }
+                result
+            })
+            .collect()
+    });
+    stopped.result().map(|()| results)
 }
 
 /// A rayon pool of `threads` threads (None: one per core, or RAYON_NUM_THREADS), the one place

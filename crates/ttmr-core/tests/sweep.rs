@@ -104,3 +104,144 @@ fn a_self_contained_sweep_reads_back_identically() {
         );
     }
 }
+
+#[cfg(feature = "parallel")]
+mod cancelling {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Mutex;
+    use std::time::{Duration, Instant};
+
+    use ttmr_core::sweep::{run_batch, run_batch_until, RunRow};
+    use ttmr_core::{Error, Scenario, Simulation};
+
+    use super::{sweep, BASE};
+
+    const TRAIL: &str =
+        "[[vary]]\nkey = \"vehicle.trailer.caster.trail\"\nuniform = [0.02, 0.06]\n";
+
+    /// The rows of runs 0..n as (run, parameters, metrics, error), sorted by run.
+    type Table = Vec<(usize, Vec<toml::Value>, Vec<Option<f64>>, Option<String>)>;
+
+    fn table(rows: Mutex<Vec<RunRow>>) -> Table {
+        let mut rows: Table = rows
+            .into_inner()
+            .expect("rows")
+            .into_iter()
+            .map(|r| (r.run, r.parameters.clone(), r.metrics().to_vec(), r.error))
+            .collect();
+        rows.sort_by_key(|r| r.0);
+        rows
+    }
+
+    fn long_simulation() -> Simulation {
+        let text = BASE.replace("t_end = 1.0", "t_end = 1.0e6");
+        Simulation::new(&Scenario::from_toml_str(&text).expect("scenario")).expect("simulation")
+    }
+
+    #[test]
+    fn an_unset_flag_changes_no_row() {
+        let s = sweep(TRAIL).expect("sweep");
+        let runs: Vec<usize> = (0..s.len()).collect();
+        let (plain, until) = (Mutex::new(Vec::new()), Mutex::new(Vec::new()));
+        s.run_many(&runs, Some(2), &|row| plain.lock().expect("rows").push(row))
+            .expect("runs");
+        s.run_many_until(&runs, Some(2), &AtomicBool::new(false), &|row| {
+            until.lock().expect("rows").push(row)
+        })
+        .expect("runs");
+        let (plain, until) = (table(plain), table(until));
+        assert_eq!(plain.len(), 3);
+        assert_eq!(plain, until);
+        // The same as each run alone.
+        for (run, parameters, metrics, error) in &plain {
+            let alone = s.run(*run);
+            assert_eq!(
+                (&alone.parameters, &alone.metrics().to_vec(), &alone.error),
+                (parameters, metrics, error)
+            );
+        }
+    }
+
+    #[test]
+    fn a_set_flag_starts_no_run() {
+        let s = sweep(TRAIL).expect("sweep");
+        let rows = Mutex::new(Vec::new());
+        let outcome = s.run_many_until(&[0, 1, 2], Some(2), &AtomicBool::new(true), &|row| {
+            rows.lock().expect("rows").push(row)
+        });
+        assert_eq!(outcome, Err(Error::Interrupted { t: 0.0 }));
+        assert!(rows.lock().expect("rows").is_empty());
+        let simulations = [long_simulation()];
+        let outcome = run_batch_until(&simulations, Some(1), &AtomicBool::new(true));
+        assert_eq!(outcome.err(), Some(Error::Interrupted { t: 0.0 }));
+    }
+
+    /// Runs `work(cancel)` and sets `cancel` after 0.2 s; returns what it returned and how long
+    /// after the flag was set it returned.
+    fn cancelled_after_200_ms<T: Send>(
+        work: impl FnOnce(&AtomicBool) -> T + Send,
+    ) -> (T, Duration) {
+        let cancel = AtomicBool::new(false);
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| {
+                let out = work(&cancel);
+                (out, Instant::now())
+            });
+            std::thread::sleep(Duration::from_millis(200));
+            let set = Instant::now();
+            cancel.store(true, Ordering::Relaxed);
+            let (out, done) = worker.join().expect("worker");
+            (out, done.saturating_duration_since(set))
+        })
+    }
+
+    #[test]
+    fn a_flag_set_during_long_runs_stops_them_at_once() {
+        let text = format!("base = \"base.toml\"\nsamples = 4\n{TRAIL}");
+        let s = ttmr_core::sweep::Sweep::from_toml_str(&text, "study.toml", &|_| {
+            Ok(BASE.replace("t_end = 1.0", "t_end = 1.0e6"))
+        })
+        .expect("sweep");
+        let rows = Mutex::new(Vec::new());
+        let (outcome, after) = cancelled_after_200_ms(|cancel| {
+            s.run_many_until(&[0, 1, 2, 3], Some(2), cancel, &|row| {
+                rows.lock().expect("rows").push(row)
+            })
+        });
+        match outcome {
+            Err(Error::Interrupted { t }) => assert!(t > 0.0 && t < 1.0e6, "t = {t}"),
+            other => panic!("expected Interrupted, got {other:?}"),
+        }
+        assert!(rows.lock().expect("rows").is_empty());
+        assert!(after < Duration::from_millis(100), "{after:?}");
+
+        let simulations = [long_simulation(), long_simulation(), long_simulation()];
+        let (outcome, after) =
+            cancelled_after_200_ms(|cancel| run_batch_until(&simulations, Some(2), cancel));
+        assert!(
+            matches!(outcome, Err(Error::Interrupted { t }) if t > 0.0),
+            "{:?}",
+            outcome.err()
+        );
+        assert!(after < Duration::from_millis(100), "{after:?}");
+    }
+
+    #[test]
+    fn an_unset_flag_changes_no_batch_result() {
+        let simulations: Vec<Simulation> = [BASE, &BASE.replace("radius = 5.0", "radius = 3.0")]
+            .iter()
+            .map(|text| {
+                Simulation::new(&Scenario::from_toml_str(text).expect("scenario"))
+                    .expect("simulation")
+            })
+            .collect();
+        let plain = run_batch(&simulations, Some(2)).expect("pool");
+        let until = run_batch_until(&simulations, Some(2), &AtomicBool::new(false)).expect("pool");
+        assert_eq!(plain.len(), 2);
+        for (a, b) in plain.iter().zip(&until) {
+            let (a, b) = (a.as_ref().expect("run"), b.as_ref().expect("run"));
+            assert_eq!((&a.columns, &a.data), (&b.columns, &b.data));
+            assert_eq!(a.summary.ticks, b.summary.ticks);
+        }
+    }
+}
