@@ -173,7 +173,8 @@ class Model:
 
 def run(scenario: Scenario) -> Result:
     """Runs a scenario to its end (or a jackknife event), GIL released; raises
-    SimulationError if the integration fails."""
+    SimulationError if the integration fails. Ctrl-C stops it within milliseconds
+    (KeyboardInterrupt)."""
 @overload
 def run_batch(
     scenarios: Iterable[Scenario],
@@ -182,7 +183,8 @@ def run_batch(
 ) -> list[Result]:
     """Runs scenarios in parallel (rayon, GIL released); results in input order, identical to
     ``run``. A failure raises the first failing scenario's error after all runs finish, unless
-    ``return_exceptions=True`` puts the exception in its place."""
+    ``return_exceptions=True`` puts the exception in its place. Ctrl-C stops every run within
+    milliseconds (KeyboardInterrupt)."""
 @overload
 def run_batch(
     scenarios: Iterable[Scenario],
@@ -213,7 +215,10 @@ class Sweep:
     @property
     def base_name(self) -> str: ...
     def scenario(self, run: int) -> Scenario: ...
-    def run_rows(self, runs: list[int] | None = None, threads: int | None = None) -> list[_Row]: ...
+    def run_rows(self, runs: list[int] | None = None, threads: int | None = None) -> list[_Row]:
+        """Runs the given runs (default: all) in parallel, GIL released; one row ``(run,
+        parameters, metrics, error)`` per run, sorted by run. Ctrl-C stops every run within
+        milliseconds (KeyboardInterrupt)."""
     def __reduce__(self) -> tuple[Any, tuple[str]]: ...
 
 def _sweep_from_toml(text: str) -> Sweep: ...

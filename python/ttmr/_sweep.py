@@ -47,6 +47,7 @@ def table(sweep: Sweep, rows: list[Any]) -> Any:
 
 def sweep(sweep: SweepLike, threads: int | None = None) -> Any:
     """Runs a sweep (a :class:`ttmr.Sweep` or a sweep file path) on ``threads`` threads (default:
-    all cores) and returns its table (see :func:`table`). A failing run is a row with its error."""
+    all cores) and returns its table (see :func:`table`). A failing run is a row with its error.
+    Ctrl-C stops every run within milliseconds (KeyboardInterrupt)."""
     s = as_sweep(sweep)
     return table(s, s.run_rows(None, threads))

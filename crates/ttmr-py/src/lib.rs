@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 
 mod convert;
 mod error;
+mod interrupt;
 mod model;
 mod record;
 mod run;

@@ -1,33 +1,44 @@
-//! `ttmr.run` and `ttmr.run_batch`: runs with the GIL released, batches in parallel on rayon.
+//! `ttmr.run` and `ttmr.run_batch`: runs with the GIL released, batches in parallel on rayon;
+//! Ctrl-C stops them (`interrupt`).
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 use rayon::prelude::*;
-use ttmr_core::{Scenario, Simulation};
+use ttmr_core::{Error, Scenario, Simulation};
 
 use crate::convert::type_name;
 use crate::error::{guarded, Failure};
+use crate::interrupt::{interruptible, until};
 use crate::record::PyRecord;
 use crate::scenario::PyScenario;
 
-/// Builds and runs one scenario (no GIL needed).
-fn simulate(scenario: &Scenario) -> Result<PyRecord, Failure> {
-    guarded(|| Simulation::new(scenario)?.run()).map(|record| PyRecord {
+/// Builds and runs one scenario (no GIL needed); stops with `Error::Interrupted` once `cancel` is
+/// set (it is not started if it already is).
+fn simulate(scenario: &Scenario, cancel: &AtomicBool) -> Result<PyRecord, Failure> {
+    guarded(|| {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Error::Interrupted { t: 0.0 });
+        }
+        Simulation::new(scenario)?.run_with_progress(&mut until(cancel))
+    })
+    .map(|record| PyRecord {
         scenario: scenario.clone(),
         record,
     })
 }
 
 /// Runs a scenario to its end (or a jackknife event) and returns its `Result`. The GIL is
-/// released while it runs, so other Python threads keep going.
+/// released while it runs, so other Python threads keep going; Ctrl-C stops it within
+/// milliseconds (KeyboardInterrupt).
 ///
 /// Raises `SimulationError` (with the time and reason) if the integration fails.
 #[pyfunction]
 pub fn run(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> PyResult<PyRecord> {
     let scenario = scenario.inner.clone();
-    py.detach(|| simulate(&scenario))
-        .map_err(|f| f.into_py_err(py))
+    interruptible(py, |cancel| simulate(&scenario, cancel))?.map_err(|f| f.into_py_err(py))
 }
 
 /// Runs many scenarios in parallel (rayon, GIL released) and returns their results in input
@@ -36,7 +47,8 @@ pub fn run(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> PyResult<PyRecord
 /// `threads` sets the number of worker threads (default: one per core, or RAYON_NUM_THREADS).
 /// If a run fails, all runs still finish, then the error of the first failing scenario in input
 /// order is raised — unless `return_exceptions=True`, in which case its place in the list holds
-/// the exception instead of a `Result`.
+/// the exception instead of a `Result`. Ctrl-C stops every run within milliseconds
+/// (KeyboardInterrupt, whatever `return_exceptions` says).
 #[pyfunction]
 #[pyo3(signature = (scenarios, threads=None, return_exceptions=false))]
 pub fn run_batch<'py>(
@@ -74,13 +86,13 @@ pub fn run_batch<'py>(
             )))
         }
     };
-    let outcomes: Vec<Result<PyRecord, Failure>> = py.detach(|| {
-        let all = || inputs.par_iter().map(simulate).collect();
+    let outcomes: Vec<Result<PyRecord, Failure>> = interruptible(py, |cancel| {
+        let all = || inputs.par_iter().map(|s| simulate(s, cancel)).collect();
         match &pool {
             Some(pool) => pool.install(all),
             None => all(),
         }
-    });
+    })?;
     let results = PyList::empty(py);
     for outcome in outcomes {
         match outcome {

@@ -13,6 +13,7 @@ use ttmr_core::Error;
 
 use crate::convert::toml_to_py;
 use crate::error::{core, guarded, to_py_err};
+use crate::interrupt::interruptible;
 use crate::scenario::{loader_in, PyScenario};
 
 /// A parameter sweep: a base scenario and the varied keys (docs/sweep.md). Pickles as
@@ -104,7 +105,8 @@ impl PySweep {
 
     /// Runs the given runs (default: all) on `threads` threads with the GIL released and
     /// returns one tuple `(run, parameters, metrics, error)` per run, sorted by run; a failed
-    /// run has NaN metrics and its error message.
+    /// run has NaN metrics and its error message. Ctrl-C stops every run within milliseconds
+    /// (KeyboardInterrupt).
     #[pyo3(signature = (runs=None, threads=None))]
     fn run_rows<'py>(
         &self,
@@ -120,15 +122,15 @@ impl PySweep {
             return Err(PyValueError::new_err("threads must be at least 1"));
         }
         let rows = Mutex::new(Vec::with_capacity(runs.len()));
-        let outcome = py.detach(|| {
+        let outcome = interruptible(py, |cancel| {
             guarded(|| {
-                self.inner.run_many(&runs, threads, &|row| {
+                self.inner.run_many_until(&runs, threads, cancel, &|row| {
                     if let Ok(mut rows) = rows.lock() {
                         rows.push(row);
                     }
                 })
             })
-        });
+        })?;
         outcome.map_err(|f| f.into_py_err(py))?;
         let mut rows = rows.into_inner().unwrap_or_default();
         rows.sort_by_key(|r| r.run);
