@@ -94,7 +94,9 @@ class Scenario:
     @staticmethod
     def from_dict(d: dict[str, Any]) -> Scenario:
         """Builds a scenario from a dict shaped like the TOML file (as ``to_dict`` returns it);
-        errors name the key (``<dict> at model.foo: ...``); ``None`` values count as absent."""
+        errors name the key (``<dict> at model.foo: ...``); ``None`` values count as absent. A
+        dict or list that contains itself, or nesting deeper than 64 levels, is a ScenarioError
+        naming the key."""
     @staticmethod
     def preset(name: str) -> Scenario:
         """A default run of a vehicle preset (one of ``PRESETS``): Kanayama tracking of a 23.5 m

@@ -10,74 +10,137 @@ use ttmr_core::Error;
 
 use crate::error::to_py_err;
 
+/// How deep `py_to_toml` follows dicts and lists into each other (a scenario needs fewer than
+/// 10 levels); deeper input is refused instead of overflowing the stack.
+pub const MAX_DEPTH: usize = 64;
+
 /// A Python value as a TOML value: dict (str keys) → table, list/tuple → array, bool, int,
 /// float, str. `None` entries of a dict are left out (TOML has no null; an absent key takes its
-/// default). `path` names the value in errors, e.g. `vehicle.trailer.body_mass`.
+/// default). `path` names the value in errors, e.g. `vehicle.trailer.body_mass`. A container
+/// that contains itself, or nesting deeper than [`MAX_DEPTH`], is a `ScenarioError` naming the
+/// key where it was found.
 pub fn py_to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
-    let here = if path.is_empty() {
+    Walk { open: Vec::new() }.value(value, path)
+}
+
+/// The containers `py_to_toml` is inside of, outermost first: their identities (a container is
+/// the same object again only while it is alive, and each one here is borrowed by the walk)
+/// and their key paths.
+struct Walk {
+    open: Vec<(usize, String)>,
+}
+
+impl Walk {
+    /// Enters the container `value` at `path`: refuses a cycle (the container is already open)
+    /// and nesting deeper than [`MAX_DEPTH`].
+    fn enter(&mut self, value: &Bound<'_, PyAny>, path: &str) -> PyResult<()> {
+        let here = described(path);
+        let id = value.as_ptr() as usize;
+        if let Some((_, outer)) = self.open.iter().find(|(open, _)| *open == id) {
+            let outer = if outer.is_empty() {
+                "the scenario".to_string()
+            } else {
+                format!("the {} at {outer}", type_name(value))
+            };
+            return Err(to_py_err(
+                value.py(),
+                Error::scenario(format!(
+                    "{outer} contains itself at key {here}: TOML cannot hold a cycle"
+                )),
+            ));
+        }
+        if self.open.len() >= MAX_DEPTH {
+            return Err(to_py_err(
+                value.py(),
+                Error::scenario(format!(
+                    "the scenario is nested more than {MAX_DEPTH} levels deep at key {here} \
+                     (a scenario needs fewer than 10)"
+                )),
+            ));
+        }
+        self.open.push((id, path.to_string()));
+        Ok(())
+    }
+
+    fn value(&mut self, value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+        let here = described(path);
+        if let Ok(dict) = value.cast::<PyDict>() {
+            self.enter(value, path)?;
+            let mut table = toml::Table::new();
+            for (key, item) in dict.iter() {
+                let Ok(key) = key.cast::<PyString>() else {
+                    return Err(PyTypeError::new_err(format!(
+                        "{here}: keys must be str, got {}",
+                        type_name(&key)
+                    )));
+                };
+                let key: String = key.extract()?;
+                if item.is_none() {
+                    continue;
+                }
+                let child = if path.is_empty() {
+                    key.clone()
+                } else {
+                    format!("{path}.{key}")
+                };
+                table.insert(key, self.value(&item, &child)?);
+            }
+            self.open.pop();
+            return Ok(toml::Value::Table(table));
+        }
+        if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+            self.enter(value, path)?;
+            let mut items = Vec::new();
+            for (i, item) in value.try_iter()?.enumerate() {
+                items.push(self.value(&item?, &format!("{path}[{i}]"))?);
+            }
+            self.open.pop();
+            return Ok(toml::Value::Array(items));
+        }
+        if let Ok(b) = value.cast::<PyBool>() {
+            return Ok(toml::Value::Boolean(b.is_true()));
+        }
+        if let Ok(s) = value.cast::<PyString>() {
+            return Ok(toml::Value::String(s.extract::<String>()?));
+        }
+        if value.is_instance_of::<PyInt>() {
+            return match value.extract::<i64>() {
+                Ok(i) => Ok(toml::Value::Integer(i)),
+                Err(_) => Err(to_py_err(
+                    value.py(),
+                    Error::invalid(
+                        here,
+                        value.str()?,
+                        "must fit in a 64-bit integer (TOML's range)",
+                    ),
+                )),
+            };
+        }
+        if value.is_instance_of::<PyFloat>() {
+            return Ok(toml::Value::Float(value.extract::<f64>()?));
+        }
+        // NumPy scalars and arrays: through their Python equivalents. An object array can hold
+        // itself, so it counts as a container.
+        if value.hasattr("tolist")? && value.hasattr("dtype")? {
+            self.enter(value, path)?;
+            let plain = self.value(&value.call_method0("tolist")?, path)?;
+            self.open.pop();
+            return Ok(plain);
+        }
+        Err(PyTypeError::new_err(format!(
+            "{here}: {} is not a TOML value (use dict, list, str, int, float or bool)",
+            type_name(value)
+        )))
+    }
+}
+
+/// A key path for messages: the path, or "the scenario" for the top level.
+fn described(path: &str) -> &str {
+    if path.is_empty() {
         "the scenario"
     } else {
         path
-    };
-    if let Ok(dict) = value.cast::<PyDict>() {
-        let mut table = toml::Table::new();
-        for (key, item) in dict.iter() {
-            let Ok(key) = key.cast::<PyString>() else {
-                return Err(PyTypeError::new_err(format!(
-                    "{here}: keys must be str, got {}",
-                    type_name(&key)
-                )));
-            };
-            let key: String = key.extract()?;
-            if item.is_none() {
-                continue;
-            }
-            let child = if path.is_empty() {
-                key.clone()
-            } else {
-                format!("{path}.{key}")
-            };
-            table.insert(key, py_to_toml(&item, &child)?);
-        }
-        return Ok(toml::Value::Table(table));
     }
-    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
-        let mut items = Vec::new();
-        for (i, item) in value.try_iter()?.enumerate() {
-            items.push(py_to_toml(&item?, &format!("{path}[{i}]"))?);
-        }
-        return Ok(toml::Value::Array(items));
-    }
-    if let Ok(b) = value.cast::<PyBool>() {
-        return Ok(toml::Value::Boolean(b.is_true()));
-    }
-    if let Ok(s) = value.cast::<PyString>() {
-        return Ok(toml::Value::String(s.extract::<String>()?));
-    }
-    if value.is_instance_of::<PyInt>() {
-        return match value.extract::<i64>() {
-            Ok(i) => Ok(toml::Value::Integer(i)),
-            Err(_) => Err(to_py_err(
-                value.py(),
-                Error::invalid(
-                    here,
-                    value.str()?,
-                    "must fit in a 64-bit integer (TOML's range)",
-                ),
-            )),
-        };
-    }
-    if value.is_instance_of::<PyFloat>() {
-        return Ok(toml::Value::Float(value.extract::<f64>()?));
-    }
-    // NumPy scalars and arrays: through their Python equivalents.
-    if value.hasattr("tolist")? && value.hasattr("dtype")? {
-        return py_to_toml(&value.call_method0("tolist")?, path);
-    }
-    Err(PyTypeError::new_err(format!(
-        "{here}: {} is not a TOML value (use dict, list, str, int, float or bool)",
-        type_name(value)
-    )))
 }
 
 /// A TOML value as plain Python objects (dict, list, str, int, float, bool).

@@ -90,7 +90,9 @@ impl PyScenario {
 
     /// Builds a scenario from a dict shaped like the TOML file (as returned by `to_dict`), by
     /// writing it as TOML and reading that like `from_toml`; errors are located in that text as
-    /// `<dict>:line:column` and name the key. `None` values count as absent keys.
+    /// `<dict>:line:column` and name the key. `None` values count as absent keys. A dict or list
+    /// that contains itself, or nesting deeper than 64 levels, is a `ScenarioError` naming the
+    /// key.
     #[staticmethod]
     fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<Self> {
         if !d.is_instance_of::<PyDict>() {
