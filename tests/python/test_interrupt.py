@@ -83,7 +83,10 @@ def test_ctrl_c_raises_keyboard_interrupt_within_100_ms(entry_point: str):
         assert child.poll() is None, "the call ended before the signal"
         sent = time.monotonic()
         child.send_signal(signal.SIGINT)
-        out, err = child.communicate(timeout=10)
+        try:
+            out, err = child.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{entry_point} still running 10 s after SIGINT")
         exited = time.monotonic()
     finally:
         if child.poll() is None:
