@@ -30,6 +30,7 @@ from ttmr._core import (
     __version__,
     run,
     run_batch,
+    trailer_column,
 )
 from ttmr._sweep import sweep
 
@@ -45,4 +46,5 @@ __all__ = [
     "run",
     "run_batch",
     "sweep",
+    "trailer_column",
 ]

@@ -64,6 +64,8 @@ class _Outlines(TypedDict):
     """3×2 polyline of each drawbar: the body in front, the hitch p, the trailer's n."""
     casters: list[_FloatArray]
     """2×2 segment of each caster: kingpin to wheel contact."""
+    wheels: list[_FloatArray]
+    """2×2 segment of each wheel seen from above: driving wheels, fixed wheels, caster wheels."""
 
 class ScenarioError(ValueError):
     """A scenario is invalid: malformed TOML, an unknown key, a wrong type, an impossible value
@@ -170,8 +172,15 @@ class Model:
     def trailer_count(self) -> int:
         """Number of trailers in the chain."""
     def outlines(self, state: _Floats) -> _Outlines:
-        """The vehicle drawn at ``state``: outlines, drawbars and casters (m)."""
+        """The vehicle drawn at ``state``: outlines, drawbars, casters and wheels (m)."""
+    @property
+    def columns(self) -> list[str]:
+        """Names of the recorded columns of a run of this vehicle, in trajectory.csv order."""
     def __reduce__(self) -> tuple[Any, ...]: ...
+
+def trailer_column(base: str, index: int) -> str:
+    """The name of trailer ``index``'s column ``base`` (0: the first trailer): ``x_n``,
+    ``x_n2``, … — the one suffix rule of every per-trailer name."""
 
 def run(scenario: Scenario) -> Result:
     """Runs a scenario to its end (or a jackknife event), GIL released; raises

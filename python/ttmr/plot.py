@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Union, cast
 
 import numpy as np
 
-from ttmr._core import Model, Result
+from ttmr._core import Model, Result, trailer_column
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -54,13 +54,9 @@ def _figure(ax: Axes) -> Figure:
 
 def _trailer_count(result: Result) -> int:
     count = 1
-    while f"x_n{count + 1}" in result:
+    while trailer_column("x_n", count) in result:
         count += 1
     return count
-
-
-def _trailer_column(base: str, index: int, separator: str = "") -> str:
-    return base if index == 0 else f"{base}{separator}{index + 1}"
 
 
 def _title(result: Result, what: str) -> str:
@@ -128,6 +124,8 @@ def _draw_outlines(result: Result, ax: Axes) -> float | None:
             ax.plot(bar[:, 0], bar[:, 1], color="#444444", linewidth=0.9)
         for caster in shapes["casters"]:
             ax.plot(caster[:, 0], caster[:, 1], color="#222222", linewidth=1.2)
+        for wheel in shapes["wheels"]:
+            ax.plot(wheel[:, 0], wheel[:, 1], color="#111111", linewidth=2.0)
     return every
 
 
@@ -141,8 +139,8 @@ def path(result: Result, ax: Axes | None = None) -> Figure:
     for i in range(trailers):
         label = "trailer n" if trailers == 1 else f"trailer {i + 1} n"
         ax.plot(
-            result[_trailer_column("x_n", i)],
-            result[_trailer_column("y_n", i)],
+            result[trailer_column("x_n", i)],
+            result[trailer_column("y_n", i)],
             color=PALETTE[i % len(PALETTE)],
             linewidth=1.6,
             label=label,
@@ -172,7 +170,7 @@ def hitch_angle(result: Result, ax: Axes | None = None) -> Figure:
     trailers = _trailer_count(result)
     for i in range(trailers):
         label = "Δθ" if trailers == 1 else f"Δθ_{i + 1} (trailer {i + 1} − body in front)"
-        angle = result[_trailer_column("hitch_angle", i, "_")]
+        angle = result[trailer_column("hitch_angle", i)]
         ax.plot(t, np.degrees(angle), color=PALETTE[i % len(PALETTE)], linewidth=1.6, label=label)
     _events(result, ax)
     ax.set_xlabel("t [s]")

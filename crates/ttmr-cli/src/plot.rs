@@ -2,10 +2,11 @@
 //! vehicle outlines, the hitch angle, the swivel disturbance τ̄_d and the wheel torques.
 //!
 //! Everything drawn comes from the [`Record`] and from ttmr-core's geometry
-//! ([`ttmr_core::kinematics::poses`], [`ttmr_core::footprint`]); nothing physical is computed here.
+//! ([`ttmr_core::sketch::Sketch`], [`ttmr_core::simulation::columns`]); nothing physical is computed here.
 
-use ttmr_core::footprint::{robot_outline, trailer_outline};
-use ttmr_core::kinematics::poses;
+use nalgebra::Vector2;
+use ttmr_core::simulation::trailer_column;
+use ttmr_core::sketch::Sketch;
 use ttmr_core::{Model, Record};
 
 use crate::svg::{message_figure, nice_step, Figure, Line, Panel, Shape};
@@ -14,6 +15,7 @@ const ROBOT: &str = "#1f5fbf";
 const TRAILER: &str = "#d9731a";
 const REFERENCE: &str = "#777";
 const SECOND: &str = "#2a9d3c";
+const WHEEL: &str = "#111";
 const PALETTE: [&str; 4] = [TRAILER, SECOND, "#8e44ad", "#c0392b"];
 /// About this many vehicle outlines are drawn along the path.
 const SNAPSHOTS: f64 = 8.0;
@@ -66,18 +68,9 @@ fn event_markers(record: &Record) -> Vec<(f64, String)> {
 
 /// Number of trailers in the record (columns x_n, x_n2, …).
 fn trailer_count(record: &Record) -> usize {
-    1 + (2..)
-        .take_while(|i| record.column(&format!("x_n{i}")).is_some())
+    1 + (1..)
+        .take_while(|&i| record.column(&trailer_column("x_n", i)).is_some())
         .count()
-}
-
-/// Column name of trailer `i`'s quantity (`x_n`, `x_n2`; `hitch_angle`, `hitch_angle_2`).
-fn trailer_column(base: &str, i: usize, separator: &str) -> String {
-    if i == 0 {
-        base.to_string()
-    } else {
-        format!("{base}{separator}{}", i + 1)
-    }
 }
 
 fn path_figure(record: &Record, model: &Model) -> String {
@@ -102,8 +95,8 @@ fn path_figure(record: &Record, model: &Model) -> String {
         panel.lines.push(line(
             &label,
             zip(
-                column(record, &trailer_column("x_n", i, "")),
-                column(record, &trailer_column("y_n", i, "")),
+                column(record, &trailer_column("x_n", i)),
+                column(record, &trailer_column("y_n", i)),
                 1.0,
             ),
             PALETTE[i % PALETTE.len()],
@@ -140,8 +133,8 @@ fn snapshot_interval(record: &Record) -> Option<f64> {
     (t_last > 0.0).then(|| nice_step(t_last / SNAPSHOTS))
 }
 
-/// Outlines of the robot and every trailer, the drawbars and the casters at t = 0, every,
-/// 2·every, … and at the last sample, placed by the core's geometry.
+/// The vehicle's [`Sketch`] (outlines, wheels, drawbars, casters) at t = 0, every, 2·every, …
+/// and at the last sample.
 fn snapshots(record: &Record, model: &Model, every: f64) -> Vec<Shape> {
     let t = column(record, "t");
     let layout = model.layout();
@@ -166,54 +159,33 @@ fn snapshots(record: &Record, model: &Model, every: f64) -> Vec<Shape> {
     rows.dedup();
 
     let mut shapes = Vec::new();
+    let polyline = |points: &[Vector2<f64>], color, closed| Shape {
+        points: points.iter().map(|c| (c.x, c.y)).collect(),
+        color,
+        closed,
+    };
     for row in rows {
         let state: Option<Vec<f64>> = state_columns.iter().map(|c| c.get(row).copied()).collect();
         let Some(state) = state.filter(|s| s.iter().all(|v| v.is_finite())) else {
             continue;
         };
-        let pose = poses(vehicle, layout, &state);
-        let q = pose.robot;
-        shapes.push(Shape {
-            points: robot_outline(&vehicle.robot, q.position.x, q.position.y, q.heading)
-                .iter()
-                .map(|c| (c.x, c.y))
-                .collect(),
-            color: ROBOT,
-            closed: true,
-        });
-        let mut front = (q.position.x, q.position.y);
-        for (i, (trailer, n)) in vehicle.trailers.iter().zip(&pose.trailers).enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            shapes.push(Shape {
-                points: trailer_outline(trailer, n.position.x, n.position.y, n.heading)
-                    .iter()
-                    .map(|c| (c.x, c.y))
-                    .collect(),
-                color,
-                closed: true,
-            });
-            if let Some(hitch) = pose.hitches.get(i) {
-                shapes.push(Shape {
-                    points: vec![
-                        front,
-                        (hitch.position.x, hitch.position.y),
-                        (n.position.x, n.position.y),
-                    ],
-                    color: "#444",
-                    closed: false,
-                });
-            }
-            front = (n.position.x, n.position.y);
+        let Ok(sketch) = Sketch::at(vehicle, &state) else {
+            continue;
+        };
+        shapes.push(polyline(&sketch.robot, ROBOT, true));
+        for wheel in &sketch.driving_wheels {
+            shapes.push(polyline(wheel, WHEEL, false));
         }
-        for (kingpin, contact) in pose.kingpins.iter().zip(&pose.caster_contacts) {
-            shapes.push(Shape {
-                points: vec![
-                    (kingpin.x, kingpin.y),
-                    (contact.position.x, contact.position.y),
-                ],
-                color: "#222",
-                closed: false,
-            });
+        for (i, trailer) in sketch.trailers.iter().enumerate() {
+            shapes.push(polyline(&trailer.outline, PALETTE[i % PALETTE.len()], true));
+            shapes.push(polyline(&trailer.drawbar, "#444", false));
+            for wheel in &trailer.fixed_wheels {
+                shapes.push(polyline(wheel, WHEEL, false));
+            }
+            for caster in &trailer.casters {
+                shapes.push(polyline(&[caster.kingpin, caster.contact], "#222", false));
+                shapes.push(polyline(&caster.wheel, WHEEL, false));
+            }
         }
     }
     shapes
@@ -238,7 +210,7 @@ fn hitch_angle_figure(record: &Record) -> String {
             &label,
             zip(
                 t,
-                column(record, &trailer_column("hitch_angle", i, "_")),
+                column(record, &trailer_column("hitch_angle", i)),
                 180.0 / std::f64::consts::PI,
             ),
             PALETTE[i % PALETTE.len()],

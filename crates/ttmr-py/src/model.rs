@@ -5,7 +5,8 @@ use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use ttmr_core::{footprint, kinematics, Model, Simulation, State, STATE_CAPACITY};
+use ttmr_core::sketch::Sketch;
+use ttmr_core::{Model, Simulation, State, STATE_CAPACITY};
 
 use crate::convert::{floats, matrix, quoted, vector};
 use crate::error::core;
@@ -145,47 +146,52 @@ impl PyModel {
         self.model.vehicle().trailers.len()
     }
 
-    /// The vehicle drawn at `state`, as the CLI's path figure draws it, in world coordinates
-    /// (m): `robot` (4×2 outline), `trailers` (one 4×2 outline each), `drawbars` (one 3×2
-    /// polyline each: the body in front, the hitch p, the trailer's n) and `casters` (one 2×2
-    /// segment each: kingpin to wheel contact). Outlines are counter-clockwise from front-left.
+    /// The vehicle drawn at `state` (ttmr-core's `Sketch`, which the CLI's path figure draws
+    /// too), in world coordinates (m): `robot` (4×2 outline), `trailers` (one 4×2 outline each),
+    /// `drawbars` (one 3×2 polyline each: the body in front, the hitch p, the trailer's n),
+    /// `casters` (one 2×2 segment each: kingpin to wheel contact) and `wheels` (one 2×2 segment
+    /// each, seen from above: the driving wheels, the trailers' fixed wheels, the caster wheels).
+    /// Outlines are counter-clockwise from front-left.
     fn outlines<'py>(
         &self,
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let state = self.state(py, state)?;
-        let vehicle = self.model.vehicle();
-        let pose = core(py, || {
-            Ok(kinematics::poses(vehicle, self.model.layout(), &state))
-        })?;
-        let q = &pose.robot;
-        let robot = footprint::robot_outline(&vehicle.robot, q.position.x, q.position.y, q.heading);
+        let sketch = core(py, || Sketch::at(self.model.vehicle(), &state))?;
         let mut trailers = Vec::new();
         let mut drawbars = Vec::new();
-        let mut front = q.position;
-        for ((trailer, n), hitch) in vehicle
-            .trailers
-            .iter()
-            .zip(&pose.trailers)
-            .zip(&pose.hitches)
-        {
-            let outline =
-                footprint::trailer_outline(trailer, n.position.x, n.position.y, n.heading);
-            trailers.push(points(py, &outline)?);
-            drawbars.push(points(py, &[front, hitch.position, n.position])?);
-            front = n.position;
-        }
         let mut casters = Vec::new();
-        for (kingpin, contact) in pose.kingpins.iter().zip(&pose.caster_contacts) {
-            casters.push(points(py, &[*kingpin, contact.position])?);
+        let mut wheels = Vec::new();
+        for wheel in &sketch.driving_wheels {
+            wheels.push(points(py, wheel)?);
+        }
+        for trailer in &sketch.trailers {
+            trailers.push(points(py, &trailer.outline)?);
+            drawbars.push(points(py, &trailer.drawbar)?);
+            for wheel in &trailer.fixed_wheels {
+                wheels.push(points(py, wheel)?);
+            }
+            for caster in &trailer.casters {
+                casters.push(points(py, &[caster.kingpin, caster.contact])?);
+                wheels.push(points(py, &caster.wheel)?);
+            }
         }
         let dict = PyDict::new(py);
-        dict.set_item("robot", points(py, &robot)?)?;
+        dict.set_item("robot", points(py, &sketch.robot)?)?;
         dict.set_item("trailers", trailers)?;
         dict.set_item("drawbars", drawbars)?;
         dict.set_item("casters", casters)?;
+        dict.set_item("wheels", wheels)?;
         Ok(dict)
+    }
+
+    /// Names of the recorded columns of a run of this vehicle, in `trajectory.csv` order
+    /// (ttmr-core's one column-naming function), e.g. `['t', 'x_q', 'y_q', 'theta_q', 'x_n',
+    /// …, 'kinetic_energy']`.
+    #[getter]
+    fn columns(&self) -> Vec<String> {
+        ttmr_core::simulation::columns(self.model.layout())
     }
 
     fn __repr__(&self) -> String {
@@ -207,4 +213,11 @@ impl PyModel {
 fn points<'py>(py: Python<'py>, points: &[Vector2<f64>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let rows: Vec<Vec<f64>> = points.iter().map(|p| vec![p.x, p.y]).collect();
     PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The name of trailer `index`'s column `base` (index 0 is the first trailer): `x_n`, `x_n2`,
+/// `x_n3`, … — ttmr-core's one suffix rule for every per-trailer name.
+#[pyfunction]
+pub fn trailer_column(base: &str, index: usize) -> String {
+    ttmr_core::simulation::trailer_column(base, index)
 }
