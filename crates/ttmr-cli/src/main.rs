@@ -7,7 +7,6 @@ mod output;
 mod plot;
 mod progress;
 mod report;
-mod resolve;
 mod svg;
 mod sweep;
 mod template;
@@ -198,7 +197,7 @@ fn run(path: &Path, out: Option<&Path>) -> Result<(), CliError> {
 /// `ttmr check`.
 fn check(path: &Path) -> Result<(), CliError> {
     let loaded = load(path)?;
-    let resolved = resolve::resolved(&loaded.scenario, &loaded.simulation)?;
+    let resolved = ttmr_core::resolve::written_out(&loaded.scenario, loaded.simulation.resolved())?;
     let text = resolved.to_toml_string()?;
     print(&format!(
         "# {} resolved by `ttmr check` (ttmr {}). Keys left out take the defaults listed in\n\

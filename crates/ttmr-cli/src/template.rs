@@ -3,8 +3,10 @@
 
 use std::fmt::Write as _;
 
+use ttmr_core::control::{InnerSettings, Limits};
 use ttmr_core::kanayama::KanayamaGains;
-use ttmr_core::scenario::VehicleSpec;
+use ttmr_core::resolve::StopRules;
+use ttmr_core::scenario::{IntegratorSpec, VehicleSpec};
 use ttmr_core::{Error, Scenario, Vehicle};
 
 /// What each vehicle key is: (table, key, symbol and unit).
@@ -86,23 +88,7 @@ fn commented(out: &mut String, line: &str, note: &str) {
 /// The preset's robot, trailer and caster keys as commented override tables.
 fn vehicle_tables(preset: &str) -> Result<String, Error> {
     let vehicle = Vehicle::preset(preset)?;
-    let conversion =
-        |e: serde_json::Error| Error::scenario(format!("cannot write the preset: {e}"));
-    let spec = VehicleSpec {
-        preset: None,
-        robot: Some(
-            serde_json::to_value(&vehicle.robot)
-                .and_then(serde_json::from_value)
-                .map_err(conversion)?,
-        ),
-        trailer: vehicle
-            .trailers
-            .first()
-            .map(|t| serde_json::to_value(t).and_then(serde_json::from_value))
-            .transpose()
-            .map_err(conversion)?,
-        trailers: None,
-    };
+    let spec = VehicleSpec::every_key(&vehicle, None, false)?;
     let text = Scenario {
         vehicle: spec,
         ..Default::default()
@@ -167,6 +153,62 @@ pub fn template(preset: &str) -> Result<String, Error> {
     ] {
         commented(&mut gain_lines, &format!("{key} = {value:?}"), note);
     }
+    // Every default below is the core's (`Default` impls): one source for the template, `ttmr
+    // check` and the runs.
+    let (limits, inner) = (Limits::default(), InnerSettings::default());
+    let mut limit_lines = String::new();
+    for (key, value, note) in [
+        (
+            "max_speed",
+            limits.max_speed,
+            "m/s: saturation of the commanded |v|",
+        ),
+        (
+            "max_yaw_rate",
+            limits.max_yaw_rate,
+            "rad/s: saturation of the commanded |ω|",
+        ),
+        (
+            "max_wheel_speed",
+            limits.max_wheel_speed,
+            "rad/s: saturation of each commanded wheel speed",
+        ),
+        ("max_torque", inner.max_torque, "N·m: motor torque limit"),
+        (
+            "bandwidth",
+            inner.bandwidth,
+            "1/s (inner = \"computed-torque\" only)",
+        ),
+    ] {
+        commented(&mut limit_lines, &format!("{key} = {value:?}"), note);
+    }
+    commented(
+        &mut limit_lines,
+        &format!("compensate_swivel = {}", inner.compensate_swivel),
+        "cancel τ̄_d (inner = \"computed-torque\" only)",
+    );
+    for (key, value, note) in [
+        ("kp", inner.kp, "N·m·s/rad (inner = \"pi\" only)"),
+        ("ki", inner.ki, "N·m/rad (inner = \"pi\" only)"),
+    ] {
+        commented(&mut limit_lines, &format!("{key} = {value:?}"), note);
+    }
+    let integrator = IntegratorSpec::default();
+    let mut tolerance_lines = String::new();
+    commented(
+        &mut tolerance_lines,
+        &format!("rtol = {:?}", integrator.rtol),
+        "dopri5 relative tolerance",
+    );
+    commented(
+        &mut tolerance_lines,
+        &format!("atol = {:?}", integrator.atol),
+        "dopri5 absolute tolerance",
+    );
+    let jackknife_line = format!(
+        "# jackknife_angle = {:?}  # rad: |Δθ| beyond it stops the run with an event\n",
+        StopRules::DEFAULT_JACKKNIFE_ANGLE
+    );
     Ok(format!(
         r#"# A ttmr scenario: the robot tows one trailer around a 10 m circle under Kanayama tracking.
 # Made by `ttmr new --preset {preset}`; every section and key is described in docs/scenario.md.
@@ -187,22 +229,12 @@ swivel_disturbance = true           # model the casters' swivel disturbance τ̄
 [integrator]
 method = "rk4"                      # rk4 (fixed step) | dopri5 (adaptive)
 dt = 0.001                          # s: RK4 step, DP5 maximum step and control period
-# rtol = 1e-8                       # dopri5 relative tolerance
-# atol = 1e-10                      # dopri5 absolute tolerance
-
+{tolerance_lines}
 [control]
 type = "kanayama"                   # kanayama | torque-schedule | velocity-schedule
 track = "robot"                     # robot | trailer (for reversing): the body that follows the reference
 inner = "ideal"                     # ideal | pi | computed-torque
-{gain_lines}# max_speed = 1.5                   # m/s: saturation of the commanded |v|
-# max_yaw_rate = 3.0                # rad/s: saturation of the commanded |ω|
-# max_wheel_speed = 20.0            # rad/s: saturation of each commanded wheel speed
-# max_torque = 30.0                 # N·m: motor torque limit
-# bandwidth = 20.0                  # 1/s (inner = "computed-torque" only)
-# compensate_swivel = true          # cancel τ̄_d (inner = "computed-torque" only)
-# kp = 10.0                         # N·m·s/rad (inner = "pi" only)
-# ki = 100.0                        # N·m/rad (inner = "pi" only)
-# Open loop instead (no [reference] needed), this table becomes:
+{gain_lines}{limit_lines}# Open loop instead (no [reference] needed), this table becomes:
 # type = "torque-schedule"
 # segments = [{{ until = 3.0, tau = [2.0, 2.0] }}, {{ until = 5.0, tau = [1.8, 2.2] }}]
 
@@ -226,8 +258,7 @@ direction = "left"                  # left | right
 {omega_n_line}
 [stop]
 t_end = 30.0                        # s
-# jackknife_angle = 1.5707963267948966  # rad: |Δθ| beyond it stops the run with an event
-
+{jackknife_line}
 [output]
 rate_hz = 20.0                      # samples per second (1/rate_hz a multiple of dt)
 

@@ -70,6 +70,38 @@ pub struct VehicleSpec {
 }
 
 impl VehicleSpec {
+    /// The spec that sets every key of `vehicle` (a preset's values written out), naming
+    /// `preset`; a `chain` is written as `[[vehicle.trailers]]`, else as `[vehicle.trailer]`.
+    pub fn every_key(vehicle: &Vehicle, preset: Option<String>, chain: bool) -> Result<Self> {
+        // A full parameter struct converts to its partial form (same keys); if it ever did
+        // not, the message says so.
+        fn partial<T: Serialize, P: serde::de::DeserializeOwned>(full: &T) -> Result<P> {
+            let failed = |e: &dyn std::fmt::Display| {
+                Error::scenario(format!("cannot write the vehicle out: {e}"))
+            };
+            toml::Value::try_from(full)
+                .map_err(|e| failed(&e))?
+                .try_into()
+                .map_err(|e| failed(&e))
+        }
+        let robot: RobotOverrides = partial(&vehicle.robot)?;
+        let trailers = vehicle
+            .trailers
+            .iter()
+            .map(partial)
+            .collect::<Result<Vec<TrailerOverrides>>>()?;
+        Ok(VehicleSpec {
+            preset,
+            robot: Some(robot),
+            trailer: if chain {
+                None
+            } else {
+                trailers.first().cloned()
+            },
+            trailers: if chain { Some(trailers) } else { None },
+        })
+    }
+
     /// The vehicle: the preset with every override applied, validated.
     pub fn build(&self) -> Result<Vehicle> {
         let preset = self.preset.as_deref().unwrap_or("paper-fixed-casters");

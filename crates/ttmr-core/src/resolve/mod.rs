@@ -9,6 +9,7 @@ mod control;
 mod initial;
 mod keys;
 mod reference;
+mod written;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
@@ -25,6 +26,7 @@ use crate::stepper::{Stepper, StepperSettings};
 use crate::validate::{check, setting};
 
 pub(crate) use control::build_controller;
+pub use written::written_out;
 
 /// How the plant is integrated between control ticks (`[integrator]`, checked).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,6 +48,14 @@ pub struct StopRules {
     pub t_end: f64,
     /// |Δθ| at which a jackknife event stops the run, rad.
     pub jackknife_angle: f64,
+}
+
+impl StopRules {
+    /// The default `stop.jackknife_angle`: π/2 rad.
+    pub const DEFAULT_JACKKNIFE_ANGLE: f64 = FRAC_PI_2;
+    /// The default `stop.t_end` of a run tracking a reference (a schedule ends with its last
+    /// segment), s.
+    pub const DEFAULT_T_END: f64 = 20.0;
 }
 
 /// The torque disturbance of the plant (`[disturbance]`).
@@ -162,14 +172,14 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
     let t_end = setting(
         "stop.t_end",
         scenario.stop.t_end,
-        schedule_end.unwrap_or(20.0),
+        schedule_end.unwrap_or(StopRules::DEFAULT_T_END),
         "must be > 0 s",
         |v| v > 0.0,
     )?;
     let jackknife_angle = setting(
         "stop.jackknife_angle",
         scenario.stop.jackknife_angle,
-        FRAC_PI_2,
+        StopRules::DEFAULT_JACKKNIFE_ANGLE,
         "must be in (0, π] rad",
         |v| v > 0.0 && v <= PI,
     )?;

@@ -1,50 +1,29 @@
-//! `ttmr check`: the scenario with its defaults written out, as TOML that `ttmr run` accepts.
+//! A resolved scenario written out as a scenario: every default the run uses filled in, as TOML
+//! that `ttmr run` accepts (what `ttmr check` prints).
 //!
-//! Filled from the core: the whole vehicle (every robot, trailer and caster key, from the
-//! preset and the overrides), `[model]`, `[integrator]`, `[output]`, `[disturbance]` (plain
-//! structs with defaults), the Kanayama gains, `track`, `inner`, the command limits, the
-//! inner-loop gains and torque limit that apply, `stop.t_end`, `stop.jackknife_angle` and the
-//! initial state the simulation starts from. Kept as written: the reference's optional keys
-//! (docs/scenario.md lists their defaults).
+//! Filled: the whole vehicle (every robot, trailer and caster key, from the preset and the
+//! overrides), `[model]`, `[integrator]`, `[output]`, `[disturbance]` (plain structs with
+//! defaults), the Kanayama gains, `track`, `inner`, the command limits, the inner-loop gains and
+//! torque limit that apply, `stop.t_end`, `stop.jackknife_angle` and the initial state the run
+//! starts from. Kept as written: the reference's optional keys (docs/scenario.md lists their
+//! defaults).
 
-use ttmr_core::kanayama::KanayamaGains;
-use ttmr_core::kinematics::poses;
-use ttmr_core::scenario::{ControlKind, InitialSpec, InnerLoop, VehicleSpec};
-use ttmr_core::vehicle::{RobotOverrides, TrailerOverrides};
-use ttmr_core::{Error, Scenario, Simulation};
+use crate::control::InnerLoop;
+use crate::error::Result;
+use crate::kanayama::KanayamaGains;
+use crate::kinematics::poses;
+use crate::scenario::{ControlKind, InitialSpec, Scenario, VehicleSpec};
 
-/// A full parameter struct cannot fail to convert to its partial form (same keys); if it ever
-/// did, the message says so.
-fn conversion(e: serde_json::Error) -> Error {
-    Error::scenario(format!("cannot write the vehicle out: {e}"))
-}
+use super::Resolved;
 
 /// The scenario with every default the core exposes filled in.
-pub fn resolved(scenario: &Scenario, simulation: &Simulation) -> Result<Scenario, Error> {
+pub fn written_out(scenario: &Scenario, resolved: &Resolved) -> Result<Scenario> {
     let mut out = scenario.clone();
 
     // The nominal vehicle (the plant may carry a [disturbance] payload on top of it).
     let vehicle = scenario.vehicle.build()?;
-    let trailers = vehicle
-        .trailers
-        .iter()
-        .map(|t| serde_json::to_value(t).and_then(serde_json::from_value))
-        .collect::<Result<Vec<TrailerOverrides>, _>>()
-        .map_err(conversion)?;
-    let robot: RobotOverrides = serde_json::to_value(&vehicle.robot)
-        .and_then(serde_json::from_value)
-        .map_err(conversion)?;
-    let chain = trailers.len() > 1 || scenario.vehicle.trailers.is_some();
-    out.vehicle = VehicleSpec {
-        preset: scenario.vehicle.preset.clone(),
-        robot: Some(robot),
-        trailer: if chain {
-            None
-        } else {
-            trailers.first().cloned()
-        },
-        trailers: if chain { Some(trailers) } else { None },
-    };
+    let chain = vehicle.trailers.len() > 1 || scenario.vehicle.trailers.is_some();
+    out.vehicle = VehicleSpec::every_key(&vehicle, scenario.vehicle.preset.clone(), chain)?;
 
     let control = &mut out.control;
     if control.kind == ControlKind::Kanayama {
@@ -55,7 +34,7 @@ pub fn resolved(scenario: &Scenario, simulation: &Simulation) -> Result<Scenario
         control.track.get_or_insert_with(Default::default);
     }
     // The limits and inner-loop settings the run uses, each key only where it applies.
-    let (limits, inner) = (simulation.limits(), simulation.inner_settings());
+    let (limits, inner) = (&resolved.controller.limits, &resolved.controller.inner);
     if control.kind != ControlKind::TorqueSchedule {
         control.inner.get_or_insert(inner.kind);
         control.max_speed.get_or_insert(limits.max_speed);
@@ -82,19 +61,19 @@ pub fn resolved(scenario: &Scenario, simulation: &Simulation) -> Result<Scenario
     }
     out.stop
         .jackknife_angle
-        .get_or_insert(simulation.jackknife_angle());
+        .get_or_insert(resolved.stop.jackknife_angle);
 
-    out.initial = initial(simulation);
-    out.stop.t_end = Some(simulation.t_end());
+    out.initial = initial(resolved);
+    out.stop.t_end = Some(resolved.stop.t_end);
     out.disturbance = Some(scenario.disturbance.unwrap_or_default());
     Ok(out)
 }
 
 /// The initial state the simulation starts from, in `[initial]` keys.
-fn initial(simulation: &Simulation) -> InitialSpec {
-    let model = simulation.model();
+fn initial(resolved: &Resolved) -> InitialSpec {
+    let model = &resolved.plant;
     let layout = model.layout();
-    let state = simulation.initial_state();
+    let state = &resolved.initial.as_slice()[..layout.len()];
     let pose = poses(model.vehicle(), layout, state);
     let mut hitch_angles = Vec::new();
     let mut front = pose.robot.heading;
