@@ -35,9 +35,8 @@ fn rollout(c: &mut Criterion) {
     let stepper = Stepper::from_scenario(&scenario).expect("stepper from the scenario");
     let commands: Vec<Segment> = scenario
         .control
-        .segments
+        .segments()
         .iter()
-        .flatten()
         .filter_map(|s| {
             s.v.map(|v| Segment {
                 until: s.until,

@@ -175,9 +175,7 @@ fn rollout_reproduces_the_simulation_of_the_same_scenario() {
     let stepper = Stepper::from_scenario(&scenario).unwrap();
     let commands: Vec<Segment> = scenario
         .control
-        .segments
-        .as_ref()
-        .unwrap()
+        .segments()
         .iter()
         .map(|s| Segment {
             until: s.until,

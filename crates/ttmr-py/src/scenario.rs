@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use ttmr_core::scenario::{ReferenceKind, ReferenceSpec};
+use ttmr_core::scenario::{Motion, ReferenceSpec};
 use ttmr_core::{Error, Scenario, Simulation};
 
 use crate::convert::{py_to_toml, quoted, toml_to_py, type_name};
@@ -122,12 +122,14 @@ impl PyScenario {
             ..Scenario::default()
         };
         inner.vehicle.preset = Some(name.to_string());
-        inner.reference = Some(ReferenceSpec {
-            kind: ReferenceKind::Circle,
+        inner.reference = Some(ReferenceSpec::Circle {
+            motion: Motion {
+                speed: Some(0.5),
+                accel: Some(0.25),
+                ..Motion::default()
+            },
             radius: Some(23.5),
-            speed: Some(0.5),
-            accel: Some(0.25),
-            ..ReferenceSpec::default()
+            direction: None,
         });
         core(py, || Simulation::new(&inner).map(|_| PyScenario { inner }))
     }

@@ -1,26 +1,24 @@
 //! `[control]` → [`Controller`]: the command source, its saturation and the inner loop, every
 //! key checked, every default taken from the `Default` impls of [`Limits`], [`InnerSettings`]
-//! and [`KanayamaGains`].
+//! and [`KanayamaGains`]. Keys that do not apply to the `type` never get here: the parser
+//! rejects them ([`ControlSpec`] has one variant per type).
 
 use nalgebra::Vector2;
 
-use crate::control::{Command, Controller, InnerLoop, InnerSettings, Limits, Schedule};
+use crate::control::{Command, Controller, InnerSettings, Limits, Schedule};
 use crate::error::{Error, Result};
 use crate::kanayama::KanayamaGains;
-use crate::scenario::{ControlKind, ControlSpec};
+use crate::scenario::{ControlSpec, LoopSpec, ScheduleSegment};
 use crate::validate::setting;
 use crate::vehicle::Robot;
 
-use super::keys::{check_keys, serde_name, set_keys};
-
 /// The schedule of a torque-schedule (`torque`) or velocity-schedule.
-fn build_schedule(spec: &ControlSpec, torque: bool) -> Result<Schedule> {
+fn build_schedule(segments: &[ScheduleSegment], torque: bool) -> Result<Schedule> {
     let (kind, key) = if torque {
         ("torque-schedule", "tau")
     } else {
         ("velocity-schedule", "v")
     };
-    let segments = spec.segments.as_deref().unwrap_or(&[]);
     if segments.is_empty() {
         return Err(Error::invalid(
             "control.segments",
@@ -76,135 +74,139 @@ pub(crate) fn build_controller(
     dt: f64,
     believed_robot: &Robot,
 ) -> Result<Controller> {
-    let kind = serde_name(&spec.kind);
-    let keys = set_keys(spec);
-    let limits_keys = ["max_speed", "max_yaw_rate", "max_wheel_speed"];
-    let inner_keys = [
-        "inner",
-        "bandwidth",
-        "compensate_swivel",
-        "kp",
-        "ki",
-        "max_torque",
-    ];
-    let allowed: Vec<&str> = match spec.kind {
-        ControlKind::Kanayama => [
-            &["k_x", "k_y", "k_theta", "track"][..],
-            &limits_keys,
-            &inner_keys,
-        ]
-        .concat(),
-        ControlKind::VelocitySchedule => [&["segments"][..], &limits_keys, &inner_keys].concat(),
-        ControlKind::TorqueSchedule => vec!["segments", "max_torque"],
-    };
-    check_keys("control", &kind, &keys, &allowed)?;
-    let inner_kind = spec.inner.unwrap_or_default();
-    let inner_name = serde_name(&inner_kind);
-    let inner_only = |key: &str, applies: bool| -> Result<()> {
-        if keys.iter().any(|k| k == key) && !applies {
-            return Err(Error::scenario(format!(
-                "control.{key} does not apply to inner = {inner_name:?}"
-            )));
-        }
-        Ok(())
-    };
-    inner_only("bandwidth", inner_kind == InnerLoop::ComputedTorque)?;
-    inner_only("compensate_swivel", inner_kind == InnerLoop::ComputedTorque)?;
-    inner_only("kp", inner_kind == InnerLoop::Pi)?;
-    inner_only("ki", inner_kind == InnerLoop::Pi)?;
     let positive = |v: f64| v > 0.0;
     let non_negative = |v: f64| v >= 0.0;
     let gains = KanayamaGains::default();
-    let command = match spec.kind {
-        ControlKind::TorqueSchedule => Command::Torque(build_schedule(spec, true)?),
-        ControlKind::VelocitySchedule => Command::Velocity(build_schedule(spec, false)?),
-        ControlKind::Kanayama => Command::Kanayama {
+    let command = match spec {
+        ControlSpec::TorqueSchedule { segments, .. } => {
+            Command::Torque(build_schedule(segments, true)?)
+        }
+        ControlSpec::VelocitySchedule { segments, .. } => {
+            Command::Velocity(build_schedule(segments, false)?)
+        }
+        ControlSpec::Kanayama {
+            k_x,
+            k_y,
+            k_theta,
+            track,
+            ..
+        } => Command::Kanayama {
             gains: KanayamaGains {
                 k_x: setting(
                     "control.k_x",
-                    spec.k_x,
+                    *k_x,
                     gains.k_x,
                     "must be ≥ 0 1/s",
                     non_negative,
                 )?,
                 k_y: setting(
                     "control.k_y",
-                    spec.k_y,
+                    *k_y,
                     gains.k_y,
                     "must be ≥ 0 1/m²",
                     non_negative,
                 )?,
                 k_theta: setting(
                     "control.k_theta",
-                    spec.k_theta,
+                    *k_theta,
                     gains.k_theta,
                     "must be ≥ 0 1/m",
                     non_negative,
                 )?,
             },
-            track: spec.track.unwrap_or_default(),
+            track: track.unwrap_or_default(),
         },
     };
-    let limits = Limits::default();
-    let limits = Limits {
+    let (limits, inner) = match spec {
+        ControlSpec::Kanayama { control_loop, .. }
+        | ControlSpec::VelocitySchedule { control_loop, .. } => {
+            (limits(control_loop)?, inner_loop(control_loop)?)
+        }
+        // Open-loop torques are applied as written unless a limit is given.
+        ControlSpec::TorqueSchedule { max_torque, .. } => (
+            Limits::default(),
+            InnerSettings {
+                max_torque: match max_torque {
+                    None => f64::INFINITY,
+                    Some(limit) => setting(
+                        "control.max_torque",
+                        Some(*limit),
+                        *limit,
+                        "must be > 0 N·m",
+                        positive,
+                    )?,
+                },
+                ..InnerSettings::default()
+            },
+        ),
+    };
+    Ok(Controller::new(command, limits, inner, dt, believed_robot))
+}
+
+/// The command saturation of `[control]`.
+fn limits(spec: &LoopSpec) -> Result<Limits> {
+    let positive = |v: f64| v > 0.0;
+    let defaults = Limits::default();
+    Ok(Limits {
         max_speed: setting(
             "control.max_speed",
             spec.max_speed,
-            limits.max_speed,
+            defaults.max_speed,
             "must be > 0 m/s",
             positive,
         )?,
         max_yaw_rate: setting(
             "control.max_yaw_rate",
             spec.max_yaw_rate,
-            limits.max_yaw_rate,
+            defaults.max_yaw_rate,
             "must be > 0 rad/s",
             positive,
         )?,
         max_wheel_speed: setting(
             "control.max_wheel_speed",
             spec.max_wheel_speed,
-            limits.max_wheel_speed,
+            defaults.max_wheel_speed,
             "must be > 0 rad/s",
             positive,
         )?,
-    };
-    let inner = InnerSettings::default();
-    let inner = InnerSettings {
-        kind: inner_kind,
+    })
+}
+
+/// The inner loop of `[control]`.
+fn inner_loop(spec: &LoopSpec) -> Result<InnerSettings> {
+    let positive = |v: f64| v > 0.0;
+    let non_negative = |v: f64| v >= 0.0;
+    let defaults = InnerSettings::default();
+    Ok(InnerSettings {
+        kind: spec.inner.unwrap_or_default(),
         bandwidth: setting(
             "control.bandwidth",
             spec.bandwidth,
-            inner.bandwidth,
+            defaults.bandwidth,
             "must be > 0 1/s",
             positive,
         )?,
-        compensate_swivel: spec.compensate_swivel.unwrap_or(inner.compensate_swivel),
+        compensate_swivel: spec.compensate_swivel.unwrap_or(defaults.compensate_swivel),
         kp: setting(
             "control.kp",
             spec.kp,
-            inner.kp,
+            defaults.kp,
             "must be ≥ 0 N·m·s/rad",
             non_negative,
         )?,
         ki: setting(
             "control.ki",
             spec.ki,
-            inner.ki,
+            defaults.ki,
             "must be ≥ 0 N·m/rad",
             non_negative,
         )?,
-        // Open-loop torques are applied as written unless a limit is given.
-        max_torque: match (spec.kind, spec.max_torque) {
-            (ControlKind::TorqueSchedule, None) => f64::INFINITY,
-            _ => setting(
-                "control.max_torque",
-                spec.max_torque,
-                inner.max_torque,
-                "must be > 0 N·m",
-                positive,
-            )?,
-        },
-    };
-    Ok(Controller::new(command, limits, inner, dt, believed_robot))
+        max_torque: setting(
+            "control.max_torque",
+            spec.max_torque,
+            defaults.max_torque,
+            "must be > 0 N·m",
+            positive,
+        )?,
+    })
 }

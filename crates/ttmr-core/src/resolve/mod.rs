@@ -7,7 +7,6 @@
 
 mod control;
 mod initial;
-mod keys;
 mod reference;
 mod written;
 

@@ -1,25 +1,14 @@
-//! `[reference]` → [`Reference`]: every key checked, every default filled.
+//! `[reference]` → [`Reference`]: every key checked, every default filled. Keys that do not
+//! apply to the `type` never get here: the parser rejects them ([`ReferenceSpec`] has one variant
+//! per type).
 
 use crate::error::{Error, Result};
 use crate::reference::{Reference, ReferenceRow, SpeedProfile, Travel};
-use crate::scenario::{ReferenceKind, ReferenceSpec};
+use crate::scenario::{Motion, ReferenceSpec};
 use crate::validate::{required, setting};
 
-use super::keys::{check_keys, serde_name, set_keys};
-
-pub(crate) fn build_reference(spec: &ReferenceSpec) -> Result<Reference> {
-    let kind = serde_name(&spec.kind);
-    let keys = set_keys(spec);
-    let motion = ["start", "heading", "speed", "accel"];
-    let allowed: Vec<&str> = match spec.kind {
-        ReferenceKind::Circle => [&motion[..], &["radius", "direction"]].concat(),
-        ReferenceKind::FigureEight => [&motion[..], &["radius"]].concat(),
-        ReferenceKind::Waypoints => vec!["points", "corner_radius", "closed", "speed", "accel"],
-        ReferenceKind::LaneChange => [&motion[..], &["lead", "length", "offset"]].concat(),
-        ReferenceKind::Line | ReferenceKind::ReverseLine => motion.to_vec(),
-        ReferenceKind::Csv => vec!["file", "rows"],
-    };
-    check_keys("reference", &kind, &keys, &allowed)?;
+/// Start point, heading and speed profile of a path.
+fn motion(spec: &Motion) -> Result<(f64, f64, f64, SpeedProfile)> {
     let [x0, y0] = spec.start.unwrap_or([0.0, 0.0]);
     if !(x0.is_finite() && y0.is_finite()) {
         return Err(Error::invalid(
@@ -35,48 +24,62 @@ pub(crate) fn build_reference(spec: &ReferenceSpec) -> Result<Reference> {
         "must be finite (rad)",
         |_| true,
     )?;
-    let profile = SpeedProfile {
-        speed: setting("reference.speed", spec.speed, 0.5, "must be > 0 m/s", |v| {
+    Ok((x0, y0, heading, profile(spec.speed, spec.accel)?))
+}
+
+/// The speed profile: cruise `speed` (default 0.5 m/s) reached from rest at `accel` (default 0:
+/// start at speed).
+fn profile(speed: Option<f64>, accel: Option<f64>) -> Result<SpeedProfile> {
+    Ok(SpeedProfile {
+        speed: setting("reference.speed", speed, 0.5, "must be > 0 m/s", |v| {
             v > 0.0
         })?,
-        accel: setting(
-            "reference.accel",
-            spec.accel,
-            0.0,
-            "must be ≥ 0 m/s²",
-            |v| v >= 0.0,
-        )?,
-    };
-    Ok(match spec.kind {
-        ReferenceKind::Circle => {
+        accel: setting("reference.accel", accel, 0.0, "must be ≥ 0 m/s²", |v| {
+            v >= 0.0
+        })?,
+    })
+}
+
+/// The reference of `[reference]`.
+pub(crate) fn build_reference(spec: &ReferenceSpec) -> Result<Reference> {
+    let positive = |r: f64| r > 0.0;
+    Ok(match spec {
+        ReferenceSpec::Circle {
+            motion: m,
+            radius,
+            direction,
+        } => {
+            let (x0, y0, heading, profile) = motion(m)?;
             let radius = required(
                 "reference.radius",
-                spec.radius,
-                &kind,
+                *radius,
+                "circle",
                 "must be > 0 m",
-                |r| r > 0.0,
+                positive,
             )?;
-            Reference::circle(
-                x0,
-                y0,
-                heading,
-                radius,
-                spec.direction.unwrap_or_default(),
-                profile,
-            )
+            let direction = direction.unwrap_or_default();
+            Reference::circle(x0, y0, heading, radius, direction, profile)
         }
-        ReferenceKind::FigureEight => {
+        ReferenceSpec::FigureEight { motion: m, radius } => {
+            let (x0, y0, heading, profile) = motion(m)?;
             let radius = required(
                 "reference.radius",
-                spec.radius,
-                &kind,
+                *radius,
+                "figure-eight",
                 "must be > 0 m",
-                |r| r > 0.0,
+                positive,
             )?;
             Reference::figure_eight(x0, y0, heading, radius, profile)
         }
-        ReferenceKind::Waypoints => {
-            let Some(points) = &spec.points else {
+        ReferenceSpec::Waypoints {
+            speed,
+            accel,
+            points,
+            corner_radius,
+            closed,
+        } => {
+            let profile = profile(*speed, *accel)?;
+            let Some(points) = points else {
                 return Err(Error::scenario(
                     "reference.points is required for type \"waypoints\"",
                 ));
@@ -90,57 +93,66 @@ pub(crate) fn build_reference(spec: &ReferenceSpec) -> Result<Reference> {
             }
             let radius = setting(
                 "reference.corner_radius",
-                spec.corner_radius,
+                *corner_radius,
                 0.5,
                 "must be > 0 m",
-                |r| r > 0.0,
+                positive,
             )?;
-            Reference::waypoints(points, radius, spec.closed.unwrap_or(false), profile)?
+            Reference::waypoints(points, radius, closed.unwrap_or(false), profile)?
         }
-        ReferenceKind::LaneChange => {
-            let lead = setting("reference.lead", spec.lead, 2.0, "must be ≥ 0 m", |v| {
+        ReferenceSpec::LaneChange {
+            motion: m,
+            lead,
+            length,
+            offset,
+        } => {
+            let (x0, y0, heading, profile) = motion(m)?;
+            let lead = setting("reference.lead", *lead, 2.0, "must be ≥ 0 m", |v| {
                 v >= 0.0
             })?;
-            let length = setting("reference.length", spec.length, 6.0, "must be > 0 m", |v| {
-                v > 0.0
-            })?;
-            let offset = setting(
-                "reference.offset",
-                spec.offset,
-                1.5,
-                "must be finite",
-                |_| true,
-            )?;
+            let length = setting("reference.length", *length, 6.0, "must be > 0 m", positive)?;
+            let offset = setting("reference.offset", *offset, 1.5, "must be finite", |_| true)?;
             Reference::lane_change(x0, y0, heading, lead, length, offset, profile)?
         }
-        ReferenceKind::Line => Reference::line(x0, y0, heading, profile, Travel::Forward),
-        ReferenceKind::ReverseLine => Reference::line(x0, y0, heading, profile, Travel::Reverse),
-        ReferenceKind::Csv => {
-            let Some(rows) = &spec.rows else {
+        ReferenceSpec::Line { motion: m } => {
+            let (x0, y0, heading, profile) = motion(m)?;
+            Reference::line(x0, y0, heading, profile, Travel::Forward)
+        }
+        ReferenceSpec::ReverseLine { motion: m } => {
+            let (x0, y0, heading, profile) = motion(m)?;
+            Reference::line(x0, y0, heading, profile, Travel::Reverse)
+        }
+        ReferenceSpec::Csv { rows, .. } => {
+            let Some(rows) = rows else {
                 return Err(Error::scenario(
                     "reference: type = \"csv\" needs file = \"path.csv\" (loaded by the front end)",
                 ));
             };
-            let mut parsed = Vec::with_capacity(rows.len());
-            for (i, row) in rows.iter().enumerate() {
-                if row.len() < 3 || row[..3].iter().any(|v| !v.is_finite()) {
-                    return Err(Error::invalid(
-                        "reference.file",
-                        format!("row {}: {row:?}", i + 1),
-                        "t, x, y must be finite numbers",
-                    ));
-                }
-                let opt = |j: usize| row.get(j).copied().filter(|v| v.is_finite());
-                parsed.push(ReferenceRow {
-                    t: row[0],
-                    x: row[1],
-                    y: row[2],
-                    theta: opt(3),
-                    v: opt(4),
-                    omega: opt(5),
-                });
-            }
-            Reference::from_rows(&parsed)?
+            Reference::from_rows(&csv_rows(rows)?)?
         }
     })
+}
+
+/// The rows of a CSV reference, checked.
+fn csv_rows(rows: &[Vec<f64>]) -> Result<Vec<ReferenceRow>> {
+    let mut parsed = Vec::with_capacity(rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() < 3 || row[..3].iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "reference.file",
+                format!("row {}: {row:?}", i + 1),
+                "t, x, y must be finite numbers",
+            ));
+        }
+        let optional = |j: usize| row.get(j).copied().filter(|v| v.is_finite());
+        parsed.push(ReferenceRow {
+            t: row[0],
+            x: row[1],
+            y: row[2],
+            theta: optional(3),
+            v: optional(4),
+            omega: optional(5),
+        });
+    }
+    Ok(parsed)
 }

@@ -12,7 +12,7 @@ use crate::control::InnerLoop;
 use crate::error::Result;
 use crate::kanayama::KanayamaGains;
 use crate::kinematics::poses;
-use crate::scenario::{ControlKind, InitialSpec, Scenario, VehicleSpec};
+use crate::scenario::{ControlSpec, InitialSpec, LoopSpec, Scenario, VehicleSpec};
 
 use super::Resolved;
 
@@ -25,39 +25,53 @@ pub fn written_out(scenario: &Scenario, resolved: &Resolved) -> Result<Scenario>
     let chain = vehicle.trailers.len() > 1 || scenario.vehicle.trailers.is_some();
     out.vehicle = VehicleSpec::every_key(&vehicle, scenario.vehicle.preset.clone(), chain)?;
 
-    let control = &mut out.control;
-    if control.kind == ControlKind::Kanayama {
-        let gains = KanayamaGains::default();
-        control.k_x.get_or_insert(gains.k_x);
-        control.k_y.get_or_insert(gains.k_y);
-        control.k_theta.get_or_insert(gains.k_theta);
-        control.track.get_or_insert_with(Default::default);
-    }
     // The limits and inner-loop settings the run uses, each key only where it applies.
     let (limits, inner) = (&resolved.controller.limits, &resolved.controller.inner);
-    if control.kind != ControlKind::TorqueSchedule {
-        control.inner.get_or_insert(inner.kind);
-        control.max_speed.get_or_insert(limits.max_speed);
-        control.max_yaw_rate.get_or_insert(limits.max_yaw_rate);
-        control
+    let gains = KanayamaGains::default();
+    let fill_loop = |control_loop: &mut LoopSpec| {
+        control_loop.inner.get_or_insert(inner.kind);
+        control_loop.max_speed.get_or_insert(limits.max_speed);
+        control_loop.max_yaw_rate.get_or_insert(limits.max_yaw_rate);
+        control_loop
             .max_wheel_speed
             .get_or_insert(limits.max_wheel_speed);
         match inner.kind {
             InnerLoop::ComputedTorque => {
-                control.bandwidth.get_or_insert(inner.bandwidth);
-                control
+                control_loop.bandwidth.get_or_insert(inner.bandwidth);
+                control_loop
                     .compensate_swivel
                     .get_or_insert(inner.compensate_swivel);
             }
             InnerLoop::Pi => {
-                control.kp.get_or_insert(inner.kp);
-                control.ki.get_or_insert(inner.ki);
+                control_loop.kp.get_or_insert(inner.kp);
+                control_loop.ki.get_or_insert(inner.ki);
             }
             InnerLoop::Ideal => {}
         }
-    }
-    if inner.max_torque.is_finite() {
-        control.max_torque.get_or_insert(inner.max_torque);
+        if inner.max_torque.is_finite() {
+            control_loop.max_torque.get_or_insert(inner.max_torque);
+        }
+    };
+    match &mut out.control {
+        ControlSpec::Kanayama {
+            k_x,
+            k_y,
+            k_theta,
+            track,
+            control_loop,
+        } => {
+            k_x.get_or_insert(gains.k_x);
+            k_y.get_or_insert(gains.k_y);
+            k_theta.get_or_insert(gains.k_theta);
+            track.get_or_insert_with(Default::default);
+            fill_loop(control_loop);
+        }
+        ControlSpec::VelocitySchedule { control_loop, .. } => fill_loop(control_loop),
+        ControlSpec::TorqueSchedule { max_torque, .. } => {
+            if inner.max_torque.is_finite() {
+                max_torque.get_or_insert(inner.max_torque);
+            }
+        }
     }
     out.stop
         .jackknife_angle

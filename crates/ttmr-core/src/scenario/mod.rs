@@ -3,7 +3,13 @@
 //! what to record. Parsing a string is all the core does: reading files is the front ends' job
 //! (a CSV reference is loaded through the `loader` passed to [`Scenario::resolve`]).
 
+mod control;
+mod reference;
+
 use serde::{Deserialize, Serialize};
+
+pub use control::{ControlKind, ControlSpec, LoopSpec, ScheduleSegment};
+pub use reference::{Motion, ReferenceKind, ReferenceSpec};
 
 pub use crate::control::{InnerLoop, Track};
 use crate::error::{Error, Result};
@@ -195,156 +201,6 @@ impl Default for IntegratorSpec {
     }
 }
 
-/// Controller type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControlKind {
-    /// Kanayama tracking of the reference, then an inner loop to torques.
-    #[default]
-    Kanayama,
-    /// Open loop: piecewise-constant wheel torques.
-    TorqueSchedule,
-    /// Piecewise-constant (v_q, ω_q) through the inner loop.
-    VelocitySchedule,
-}
-
-/// One piece of a schedule: holds until `until` (s).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ScheduleSegment {
-    /// End of the piece, s.
-    pub until: f64,
-    /// Torques [τ_left, τ_right], N·m (torque-schedule).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tau: Option<[f64; 2]>,
-    /// Velocity [v_q, ω_q] in m/s and rad/s (velocity-schedule).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub v: Option<[f64; 2]>,
-}
-
-/// `[control]`: one flat table; keys that do not apply to `type` are errors.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct ControlSpec {
-    /// `kanayama`, `torque-schedule` or `velocity-schedule`.
-    #[serde(rename = "type", default)]
-    pub kind: ControlKind,
-    /// Kanayama K_x, 1/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub k_x: Option<f64>,
-    /// Kanayama K_y, 1/m².
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub k_y: Option<f64>,
-    /// Kanayama K_θ, 1/m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub k_theta: Option<f64>,
-    /// `robot` or `trailer`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub track: Option<Track>,
-    /// Saturation of the commanded |v_q|, m/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_speed: Option<f64>,
-    /// Saturation of the commanded |ω_q|, rad/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_yaw_rate: Option<f64>,
-    /// Saturation of the commanded wheel speeds |φ̇|, rad/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_wheel_speed: Option<f64>,
-    /// `ideal`, `pi` or `computed-torque`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub inner: Option<InnerLoop>,
-    /// Computed-torque bandwidth, 1/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bandwidth: Option<f64>,
-    /// Whether computed torque also cancels τ̄_d.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub compensate_swivel: Option<bool>,
-    /// PI proportional gain on wheel speed, N·m·s/rad.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub kp: Option<f64>,
-    /// PI integral gain on wheel speed, N·m/rad.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ki: Option<f64>,
-    /// Motor torque limit |τ_i|, N·m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_torque: Option<f64>,
-    /// Schedule pieces (torque-schedule, velocity-schedule).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub segments: Option<Vec<ScheduleSegment>>,
-}
-
-/// Reference type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum ReferenceKind {
-    /// A circle.
-    #[default]
-    Circle,
-    /// A polyline with rounded corners.
-    Waypoints,
-    /// Two tangent circles.
-    FigureEight,
-    /// An S-curve between two straight lanes.
-    LaneChange,
-    /// A straight line.
-    Line,
-    /// A straight line driven backwards (pushing the trailer).
-    ReverseLine,
-    /// Samples from a CSV file (t, x, y and optionally theta, v, omega).
-    Csv,
-}
-
-/// `[reference]`: one flat table; keys that do not apply to `type` are errors.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct ReferenceSpec {
-    /// The kind of reference.
-    #[serde(rename = "type", default)]
-    pub kind: ReferenceKind,
-    /// Start point [x, y] of the path, m (default [0, 0]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub start: Option<[f64; 2]>,
-    /// Start heading, rad (default 0).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub heading: Option<f64>,
-    /// Cruise speed, m/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub speed: Option<f64>,
-    /// Acceleration from rest to `speed`, m/s² (0: start at speed).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub accel: Option<f64>,
-    /// Circle / figure-eight radius, m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub radius: Option<f64>,
-    /// Circle direction: `left` or `right`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub direction: Option<Direction>,
-    /// Waypoints [[x, y], ...], m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub points: Option<Vec<[f64; 2]>>,
-    /// Corner smoothing radius of a waypoint path, m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub corner_radius: Option<f64>,
-    /// Whether the waypoint path closes back on its first point.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub closed: Option<bool>,
-    /// Lane change: straight lead-in, m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lead: Option<f64>,
-    /// Lane change: longitudinal length of the S-curve, m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub length: Option<f64>,
-    /// Lane change: lateral offset, m (left positive).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub offset: Option<f64>,
-    /// CSV file (relative to the scenario file).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub file: Option<String>,
-    /// CSV rows, filled by [`Scenario::resolve`] (not written by users).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rows: Option<Vec<Vec<f64>>>,
-}
-
 /// `[initial]`: defaults put the tracked body on the reference at rest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -422,12 +278,42 @@ pub struct DisturbanceSpec {
     pub seed: u64,
 }
 
+/// The message of a key that does not apply to a section's `type`, starting with the dotted key
+/// (which [`Scenario::from_toml_str`] locates in the text).
+fn does_not_apply(section: &str, key: &str, kind: &str, allowed: &[&str]) -> String {
+    format!(
+        "{section}.{key} does not apply to type {kind:?} (its keys: {})",
+        allowed.join(", ")
+    )
+}
+
+/// The serde (TOML) spelling of a unit enum value.
+fn serde_name<T: Serialize>(value: &T) -> String {
+    match toml::Value::try_from(value) {
+        Ok(toml::Value::String(s)) => s,
+        _ => String::new(),
+    }
+}
+
+/// Where a message that starts with a dotted key of `[control]` or `[reference]` (a key that
+/// does not apply) points in `text`.
+fn key_location(text: &str, message: &str) -> Option<String> {
+    let key = message.split_whitespace().next()?;
+    (key.starts_with("control.") || key.starts_with("reference."))
+        .then(|| locate_key(text, key))
+        .flatten()
+}
+
 impl Scenario {
     /// Parses TOML text. Malformed TOML, unknown keys and wrong types are errors with line:column.
     pub fn from_toml_str(text: &str) -> Result<Self> {
-        toml::from_str::<Scenario>(text).map_err(|e| Error::Scenario {
-            location: e.span().map(|s| line_column(text, s.start)),
-            message: e.message().trim_end().to_string(),
+        toml::from_str::<Scenario>(text).map_err(|e| {
+            let message = e.message().trim_end().to_string();
+            Error::Scenario {
+                location: key_location(text, &message)
+                    .or_else(|| e.span().map(|s| line_column(text, s.start))),
+                message,
+            }
         })
     }
 
@@ -439,13 +325,13 @@ impl Scenario {
     /// Loads what the scenario refers to (a CSV reference) through `loader`, which maps a path as
     /// written in the file to its text; the front end resolves it relative to the scenario file.
     pub fn resolve(&mut self, loader: &dyn Fn(&str) -> std::io::Result<String>) -> Result<()> {
-        let Some(reference) = &mut self.reference else {
+        let Some(ReferenceSpec::Csv { file, rows }) = &mut self.reference else {
             return Ok(());
         };
-        if reference.kind != ReferenceKind::Csv || reference.rows.is_some() {
+        if rows.is_some() {
             return Ok(());
         }
-        let Some(file) = reference.file.clone() else {
+        let Some(file) = file.as_ref().map(String::clone) else {
             return Err(Error::scenario(
                 "reference: type = \"csv\" needs file = \"path.csv\"",
             ));
@@ -457,7 +343,7 @@ impl Scenario {
                 format!("cannot be read: {e}"),
             )
         })?;
-        reference.rows =
+        *rows =
             Some(parse_reference_csv(&text).map_err(|message| {
                 Error::invalid("reference.file", format!("{file:?}"), message)
             })?);

@@ -1,0 +1,284 @@
+//! `[control]`: one variant per `type`, each with exactly the keys that apply to it.
+//!
+//! Written as one flat TOML table; the parser reads it into the flat [`ControlTable`] (so unknown
+//! keys and wrong types keep their line and column), then sorts the keys into the variant of
+//! `type` (default `kanayama`) and rejects a key that does not apply to it — or to the chosen
+//! `inner` loop — naming the key, so the error is located at it.
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+use crate::control::{InnerLoop, Track};
+
+use super::{does_not_apply, serde_name};
+
+/// Controller type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControlKind {
+    /// Kanayama tracking of the reference, then an inner loop to torques.
+    #[default]
+    Kanayama,
+    /// Open loop: piecewise-constant wheel torques.
+    TorqueSchedule,
+    /// Piecewise-constant (v_q, ω_q) through the inner loop.
+    VelocitySchedule,
+}
+
+/// One piece of a schedule: holds until `until` (s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleSegment {
+    /// End of the piece, s.
+    pub until: f64,
+    /// Torques [τ_left, τ_right], N·m (torque-schedule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau: Option<[f64; 2]>,
+    /// Velocity [v_q, ω_q] in m/s and rad/s (velocity-schedule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v: Option<[f64; 2]>,
+}
+
+/// Command saturation and inner loop of a velocity command (kanayama, velocity-schedule).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct LoopSpec {
+    /// Saturation of the commanded |v_q|, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_speed: Option<f64>,
+    /// Saturation of the commanded |ω_q|, rad/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_yaw_rate: Option<f64>,
+    /// Saturation of the commanded wheel speeds |φ̇|, rad/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_wheel_speed: Option<f64>,
+    /// `ideal`, `pi` or `computed-torque`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inner: Option<InnerLoop>,
+    /// Computed-torque bandwidth, 1/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bandwidth: Option<f64>,
+    /// Whether computed torque also cancels τ̄_d.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compensate_swivel: Option<bool>,
+    /// PI proportional gain on wheel speed, N·m·s/rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kp: Option<f64>,
+    /// PI integral gain on wheel speed, N·m/rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ki: Option<f64>,
+    /// Motor torque limit |τ_i|, N·m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_torque: Option<f64>,
+}
+
+/// `[control]`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "kebab-case")]
+pub enum ControlSpec {
+    /// Kanayama tracking of `[reference]`.
+    Kanayama {
+        /// K_x, 1/s.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        k_x: Option<f64>,
+        /// K_y, 1/m².
+        #[serde(skip_serializing_if = "Option::is_none")]
+        k_y: Option<f64>,
+        /// K_θ, 1/m.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        k_theta: Option<f64>,
+        /// `robot` or `trailer`.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        track: Option<Track>,
+        /// Saturation and inner loop.
+        #[serde(flatten)]
+        control_loop: LoopSpec,
+    },
+    /// Open-loop wheel torques.
+    TorqueSchedule {
+        /// Motor torque limit |τ_i|, N·m (default: none).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        max_torque: Option<f64>,
+        /// The pieces, `tau = [τ_left, τ_right]` each.
+        segments: Vec<ScheduleSegment>,
+    },
+    /// Open-loop (v_q, ω_q) through the inner loop.
+    VelocitySchedule {
+        /// Saturation and inner loop.
+        #[serde(flatten)]
+        control_loop: LoopSpec,
+        /// The pieces, `v = [v_q, ω_q]` each.
+        segments: Vec<ScheduleSegment>,
+    },
+}
+
+impl Default for ControlSpec {
+    /// Kanayama with every default.
+    fn default() -> Self {
+        ControlSpec::Kanayama {
+            k_x: None,
+            k_y: None,
+            k_theta: None,
+            track: None,
+            control_loop: LoopSpec::default(),
+        }
+    }
+}
+
+impl ControlSpec {
+    /// The `type`.
+    pub fn kind(&self) -> ControlKind {
+        match self {
+            ControlSpec::Kanayama { .. } => ControlKind::Kanayama,
+            ControlSpec::TorqueSchedule { .. } => ControlKind::TorqueSchedule,
+            ControlSpec::VelocitySchedule { .. } => ControlKind::VelocitySchedule,
+        }
+    }
+
+    /// The saturation and inner loop (None for a torque schedule).
+    pub fn control_loop(&self) -> Option<&LoopSpec> {
+        match self {
+            ControlSpec::Kanayama { control_loop, .. }
+            | ControlSpec::VelocitySchedule { control_loop, .. } => Some(control_loop),
+            ControlSpec::TorqueSchedule { .. } => None,
+        }
+    }
+
+    /// The schedule's pieces (empty for Kanayama).
+    pub fn segments(&self) -> &[ScheduleSegment] {
+        match self {
+            ControlSpec::TorqueSchedule { segments, .. }
+            | ControlSpec::VelocitySchedule { segments, .. } => segments,
+            ControlSpec::Kanayama { .. } => &[],
+        }
+    }
+}
+
+/// `[control]` as written: every key of every type.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControlTable {
+    #[serde(rename = "type", default)]
+    kind: ControlKind,
+    k_x: Option<f64>,
+    k_y: Option<f64>,
+    k_theta: Option<f64>,
+    track: Option<Track>,
+    max_speed: Option<f64>,
+    max_yaw_rate: Option<f64>,
+    max_wheel_speed: Option<f64>,
+    inner: Option<InnerLoop>,
+    bandwidth: Option<f64>,
+    compensate_swivel: Option<bool>,
+    kp: Option<f64>,
+    ki: Option<f64>,
+    max_torque: Option<f64>,
+    segments: Option<Vec<ScheduleSegment>>,
+}
+
+impl ControlTable {
+    /// The keys that are set, in table order.
+    fn set(&self) -> Vec<&'static str> {
+        let numbers = [
+            ("k_x", self.k_x),
+            ("k_y", self.k_y),
+            ("k_theta", self.k_theta),
+            ("max_speed", self.max_speed),
+            ("max_yaw_rate", self.max_yaw_rate),
+            ("max_wheel_speed", self.max_wheel_speed),
+            ("bandwidth", self.bandwidth),
+            ("kp", self.kp),
+            ("ki", self.ki),
+            ("max_torque", self.max_torque),
+        ];
+        let mut set: Vec<&'static str> = numbers
+            .iter()
+            .filter(|(_, v)| v.is_some())
+            .map(|(k, _)| *k)
+            .collect();
+        for (key, present) in [
+            ("track", self.track.is_some()),
+            ("inner", self.inner.is_some()),
+            ("compensate_swivel", self.compensate_swivel.is_some()),
+            ("segments", self.segments.is_some()),
+        ] {
+            if present {
+                set.push(key);
+            }
+        }
+        set
+    }
+
+    fn into_spec(self) -> Result<ControlSpec, String> {
+        const LOOP: [&str; 9] = [
+            "max_speed",
+            "max_yaw_rate",
+            "max_wheel_speed",
+            "inner",
+            "bandwidth",
+            "compensate_swivel",
+            "kp",
+            "ki",
+            "max_torque",
+        ];
+        let kind = serde_name(&self.kind);
+        let allowed: Vec<&str> = match self.kind {
+            ControlKind::Kanayama => [&["k_x", "k_y", "k_theta", "track"][..], &LOOP].concat(),
+            ControlKind::VelocitySchedule => [&["segments"][..], &LOOP].concat(),
+            ControlKind::TorqueSchedule => vec!["segments", "max_torque"],
+        };
+        let set = self.set();
+        if let Some(key) = set.iter().find(|k| !allowed.contains(k)) {
+            return Err(does_not_apply("control", key, &kind, &allowed));
+        }
+        let inner = self.inner.unwrap_or_default();
+        for (key, applies) in [
+            ("bandwidth", inner == InnerLoop::ComputedTorque),
+            ("compensate_swivel", inner == InnerLoop::ComputedTorque),
+            ("kp", inner == InnerLoop::Pi),
+            ("ki", inner == InnerLoop::Pi),
+        ] {
+            if set.contains(&key) && !applies {
+                return Err(format!(
+                    "control.{key} does not apply to inner = {:?}",
+                    serde_name(&inner)
+                ));
+            }
+        }
+        let control_loop = LoopSpec {
+            max_speed: self.max_speed,
+            max_yaw_rate: self.max_yaw_rate,
+            max_wheel_speed: self.max_wheel_speed,
+            inner: self.inner,
+            bandwidth: self.bandwidth,
+            compensate_swivel: self.compensate_swivel,
+            kp: self.kp,
+            ki: self.ki,
+            max_torque: self.max_torque,
+        };
+        let segments = self.segments.unwrap_or_default();
+        Ok(match self.kind {
+            ControlKind::Kanayama => ControlSpec::Kanayama {
+                k_x: self.k_x,
+                k_y: self.k_y,
+                k_theta: self.k_theta,
+                track: self.track,
+                control_loop,
+            },
+            ControlKind::TorqueSchedule => ControlSpec::TorqueSchedule {
+                max_torque: self.max_torque,
+                segments,
+            },
+            ControlKind::VelocitySchedule => ControlSpec::VelocitySchedule {
+                control_loop,
+                segments,
+            },
+        })
+    }
+}
+
+impl<'de> Deserialize<'de> for ControlSpec {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        ControlTable::deserialize(deserializer)?
+            .into_spec()
+            .map_err(serde::de::Error::custom)
+    }
+}
