@@ -53,7 +53,8 @@ pub enum Error {
 }
 
 impl Error {
-    /// Shorthand for [`Error::InvalidParameter`].
+    /// Shorthand for [`Error::InvalidParameter`]; the value is quoted as a short, escaped
+    /// excerpt ([`crate::input::excerpt`]).
     pub fn invalid(
         field: impl Into<String>,
         value: impl ToString,
@@ -62,7 +63,7 @@ impl Error {
         Error::InvalidParameter {
             location: None,
             field: field.into(),
-            value: value.to_string(),
+            value: crate::input::excerpt(&value.to_string()),
             rule: rule.into(),
         }
     }

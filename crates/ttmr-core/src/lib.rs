@@ -39,6 +39,7 @@ pub mod control;
 pub mod energy;
 pub mod error;
 pub mod footprint;
+pub mod input;
 pub mod integrate;
 pub mod kanayama;
 pub mod kinematics;
@@ -53,6 +54,7 @@ pub mod trig;
 pub mod vehicle;
 
 pub(crate) mod chain;
+pub(crate) mod messages;
 
 pub use error::{Error, Result};
 pub use model::{Dynamics, Model, Terms};

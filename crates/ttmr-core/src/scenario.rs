@@ -490,10 +490,8 @@ pub fn locate_key(text: &str, dotted: &str) -> Option<String> {
 impl Scenario {
     /// Parses TOML text. Malformed TOML, unknown keys and wrong types are errors with line:column.
     pub fn from_toml_str(text: &str) -> Result<Self> {
-        toml::from_str::<Scenario>(text).map_err(|e| Error::Scenario {
-            location: e.span().map(|s| line_column(text, s.start)),
-            message: e.message().trim_end().to_string(),
-        })
+        toml::from_str::<Scenario>(text)
+            .map_err(|e| crate::messages::toml_error::<Scenario>(text, &e))
     }
 
     /// The scenario as TOML text (round-trips through [`Scenario::from_toml_str`]).
