@@ -6,7 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::scenario::{line_column, Scenario};
+use crate::input::{bytes, MAX_TOML_BYTES};
+use crate::messages::{toml_error, value_message};
+use crate::scenario::Scenario;
 use crate::simulation::{Record, Simulation, Summary};
 use crate::{Error, Result};
 
@@ -52,7 +54,15 @@ pub struct SweepSpec {
     /// The varied keys.
     #[serde(default)]
     pub vary: Vec<VarySpec>,
+    /// Most runs the sweep may have (default [`DEFAULT_MAX_RUNS`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_runs: Option<usize>,
 }
+
+/// Most runs a sweep may have unless its file says `max_runs = N`: 10 million. A front end keeps
+/// every row (the CLI about 300 bytes of text each, to sort the table at the end), so a sweep
+/// of 10⁷ runs needs about 3 GB, and at 170 runs/s per core it runs for a day on two cores.
+pub const DEFAULT_MAX_RUNS: usize = 10_000_000;
 
 fn one() -> usize {
     1
@@ -69,6 +79,51 @@ pub enum Distribution {
     LogNormal(f64, f64),
     /// Grid of explicit values.
     Values(Vec<toml::Value>),
+    /// Grid of `count` evenly spaced numbers from `first` to `last` inclusive, computed when
+    /// asked for (a count of 10¹⁸ takes no memory).
+    Linspace {
+        /// The first value.
+        first: f64,
+        /// The last value (exactly).
+        last: f64,
+        /// How many values, ≥ 1.
+        count: usize,
+    },
+}
+
+impl Distribution {
+    /// Number of values of a grid axis (None for a random axis).
+    fn grid_size(&self) -> Option<usize> {
+        match self {
+            Distribution::Values(values) => Some(values.len()),
+            Distribution::Linspace { count, .. } => Some(*count),
+            _ => None,
+        }
+    }
+
+    /// Value `k` of a grid axis (`k` < its size).
+    fn grid_value(&self, k: usize) -> toml::Value {
+        match self {
+            Distribution::Values(values) => values
+                .get(k)
+                .cloned()
+                .unwrap_or(toml::Value::Float(f64::NAN)),
+            &Distribution::Linspace { first, last, count } => {
+                if k > 0 && k + 1 == count {
+                    // Exactly `last`, not first + (last − first) rounded (0.3 → 0.9 would end
+                    // at 0.9000000000000001).
+                    return toml::Value::Float(last);
+                }
+                let w = if count == 1 {
+                    0.0
+                } else {
+                    k as f64 / (count - 1) as f64
+                };
+                toml::Value::Float(first + w * (last - first))
+            }
+            _ => toml::Value::Float(f64::NAN),
+        }
+    }
 }
 
 /// A ready sweep: the base scenario as a TOML table and the axes.
@@ -81,6 +136,10 @@ pub struct Sweep {
     samples: usize,
     seed: u64,
     grid_sizes: Vec<usize>,
+    /// Number of runs (checked: fits and is at most the limit).
+    runs: usize,
+    /// `max_runs` as written in the file.
+    max_runs: Option<usize>,
 }
 
 /// The outcome of one run: its index, its parameters, its metrics or its error.
@@ -234,13 +293,9 @@ impl Sweep {
         source: &str,
         loader: &dyn Fn(&str) -> std::io::Result<String>,
     ) -> Result<Self> {
-        let spec: SweepSpec = toml::from_str(text).map_err(|e| Error::Scenario {
-            location: Some(match e.span() {
-                Some(span) => format!("{source}:{}", line_column(text, span.start)),
-                None => source.to_string(),
-            }),
-            message: e.message().trim_end().to_string(),
-        })?;
+        let sweep_text = text;
+        let spec: SweepSpec = toml::from_str(text)
+            .map_err(|e| toml_error::<SweepSpec>(text, &e).locate(text, source))?;
         let located = |message: String| Error::Scenario {
             location: Some(source.to_string()),
             message,
@@ -266,13 +321,20 @@ impl Sweep {
                     .and_then(|s| s.to_str())
                     .unwrap_or("base")
                     .to_string();
-                let table: toml::Table = toml::from_str(&text).map_err(|e| Error::Scenario {
-                    location: Some(match e.span() {
-                        Some(span) => format!("{path}:{}", line_column(&text, span.start)),
-                        None => path.clone(),
-                    }),
-                    message: e.message().trim_end().to_string(),
-                })?;
+                if text.len() as u64 > MAX_TOML_BYTES {
+                    return Err(Error::invalid(
+                        "base",
+                        format!("{path:?}"),
+                        format!(
+                            "is {}, more than the {} a scenario file may have",
+                            bytes(text.len() as u64),
+                            bytes(MAX_TOML_BYTES)
+                        ),
+                    )
+                    .locate(sweep_text, source));
+                }
+                let table: toml::Table = toml::from_str(&text)
+                    .map_err(|e| toml_error::<Scenario>(&text, &e).locate(&text, path))?;
                 (table, stem, Some((path.clone(), text)))
             }
             (None, Some(table)) => (table.clone(), "sweep".to_string(), None),
@@ -303,10 +365,21 @@ impl Sweep {
         if spec.samples == 0 {
             return Err(Error::invalid("samples", 0, "must be ≥ 1").locate(text, source));
         }
-        let mut keys = Vec::new();
+        let mut keys: Vec<String> = Vec::new();
         let mut axes = Vec::new();
         for (i, vary) in spec.vary.iter().enumerate() {
             let field = format!("vary[{i}]");
+            if let Some(first) = keys.iter().position(|k| *k == vary.key) {
+                return Err(Error::invalid(
+                    format!("{field}.key"),
+                    format!("{:?}", vary.key),
+                    format!(
+                        "is varied twice, by vary[{first}] and vary[{i}]; give each key one \
+                         [[vary]] entry (values = [...] lists several values)"
+                    ),
+                )
+                .locate(text, source));
+            }
             let given = [
                 vary.uniform.is_some(),
                 vary.normal.is_some(),
@@ -372,28 +445,13 @@ impl Sweep {
                     )
                     .locate(text, source));
                 }
-                let values = (0..count)
-                    .map(|k| {
-                        if k > 0 && k + 1 == count {
-                            // Exactly `last`, not first + (last − first) rounded (0.3 → 0.9
-                            // would end at 0.9000000000000001).
-                            return toml::Value::Float(last);
-                        }
-                        let w = if count == 1 {
-                            0.0
-                        } else {
-                            k as f64 / (count - 1) as f64
-                        };
-                        toml::Value::Float(first + w * (last - first))
-                    })
-                    .collect();
-                Distribution::Values(values)
+                Distribution::Linspace { first, last, count }
             } else {
                 unreachable_axis()?
             };
             // The key must exist in the scenario schema: set a trial value and parse.
             let trial = match &axis {
-                Distribution::Values(values) => values[0].clone(),
+                Distribution::Values(_) | Distribution::Linspace { .. } => axis.grid_value(0),
                 _ => toml::Value::Float(1.0),
             };
             let mut probe = base.clone();
@@ -405,20 +463,18 @@ impl Sweep {
                 return Err(Error::invalid(
                     format!("{field}.key"),
                     format!("{:?}", vary.key),
-                    format!("is not a scenario key that takes this value: {e}"),
+                    format!(
+                        "is not a scenario key that takes this value: {}",
+                        value_message::<Scenario>(&vary.key, e.message())
+                    ),
                 )
                 .locate(text, source));
             }
             keys.push(vary.key.clone());
             axes.push(axis);
         }
-        let grid_sizes = axes
-            .iter()
-            .filter_map(|a| match a {
-                Distribution::Values(v) => Some(v.len()),
-                _ => None,
-            })
-            .collect();
+        let grid_sizes: Vec<usize> = axes.iter().filter_map(Distribution::grid_size).collect();
+        let runs = run_count(&grid_sizes, spec.samples, spec.max_runs).map_err(located)?;
         Ok(Sweep {
             base,
             base_name,
@@ -427,12 +483,19 @@ impl Sweep {
             samples: spec.samples,
             seed: spec.seed,
             grid_sizes,
+            runs,
+            max_runs: spec.max_runs,
         })
     }
 
     /// Number of runs: (product of the grid axes' sizes) × samples.
     pub fn len(&self) -> usize {
-        self.grid_sizes.iter().product::<usize>() * self.samples
+        self.runs
+    }
+
+    /// Most runs this sweep may have (`max_runs`, default [`DEFAULT_MAX_RUNS`]).
+    pub fn max_runs(&self) -> usize {
+        self.max_runs.unwrap_or(DEFAULT_MAX_RUNS)
     }
 
     /// Whether the sweep has no runs (never: every sweep has at least one).
@@ -469,8 +532,9 @@ impl Sweep {
             .iter()
             .enumerate()
             .map(|(axis, distribution)| match distribution {
-                Distribution::Values(values) => {
-                    let v = values[grid_positions[grid_axis]].clone();
+                Distribution::Values(_) | Distribution::Linspace { .. } => {
+                    let v = distribution
+                        .grid_value(grid_positions.get(grid_axis).copied().unwrap_or(0));
                     grid_axis += 1;
                     v
                 }
@@ -576,6 +640,47 @@ impl Sweep {
     }
 }
 
+/// The number of runs, grid sizes × samples, checked: it must fit and be at most the limit
+/// (`max_runs`, default [`DEFAULT_MAX_RUNS`]); otherwise the message writes the product out.
+fn run_count(
+    grid_sizes: &[usize],
+    samples: usize,
+    max_runs: Option<usize>,
+) -> std::result::Result<usize, String> {
+    let limit = max_runs.unwrap_or(DEFAULT_MAX_RUNS);
+    if limit == 0 {
+        return Err("max_runs = 0: must be ≥ 1".into());
+    }
+    let count = grid_sizes
+        .iter()
+        .try_fold(samples, |n, size| n.checked_mul(*size));
+    match count {
+        Some(n) if n <= limit => Ok(n),
+        _ => {
+            let mut factors: Vec<String> = grid_sizes.iter().map(|n| n.to_string()).collect();
+            if samples != 1 || factors.is_empty() {
+                factors.push(format!("{samples} samples"));
+            }
+            let product = grid_sizes
+                .iter()
+                .fold(samples as f64, |n, size| n * *size as f64);
+            let total = match count {
+                Some(n) => n.to_string(),
+                None => format!("{product:.1e}"),
+            };
+            let source = if max_runs.is_some() {
+                "max_runs in the sweep file"
+            } else {
+                "the default; a sweep file may raise it with max_runs = N"
+            };
+            Err(format!(
+                "the sweep has {} = {total} runs, more than the limit of {limit} ({source})",
+                factors.join(" × ")
+            ))
+        }
+    }
+}
+
 fn unreachable_axis() -> Result<Distribution> {
     Err(Error::scenario("an axis needs a distribution"))
 }
@@ -629,6 +734,9 @@ impl Sweep {
                     Distribution::Normal(a, b) => spec.normal = Some([*a, *b]),
                     Distribution::LogNormal(a, b) => spec.lognormal = Some([*a, *b]),
                     Distribution::Values(v) => spec.values = Some(v.clone()),
+                    &Distribution::Linspace { first, last, count } => {
+                        spec.linspace = Some((first, last, count))
+                    }
                 }
                 spec
             })
@@ -639,6 +747,7 @@ impl Sweep {
             samples: self.samples,
             seed: self.seed,
             vary,
+            max_runs: self.max_runs,
         };
         toml::to_string(&spec)
             .map_err(|e| Error::scenario(format!("cannot write the sweep as TOML: {e}")))
