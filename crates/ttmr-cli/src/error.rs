@@ -34,6 +34,13 @@ pub enum CliError {
         /// Why.
         source: io::Error,
     },
+    /// An input is larger than its limit (docs/errors.md).
+    TooLarge {
+        /// The path as given (`<stdin>` for standard input).
+        path: String,
+        /// Its size and the limit.
+        message: String,
+    },
     /// An output file or folder could not be written.
     Write {
         /// The file or folder.
@@ -78,15 +85,18 @@ impl CliError {
     }
 }
 
-/// `  3 | radius = "big"` and a caret under the column, for a location `source:3:10`.
+/// `  3 | radius = "big"` and a caret under the column, for a location `source:3:10`: at most
+/// [`ttmr_core::input::EXCERPT_CHARS`] characters of the line around the column, escaped.
 fn excerpt(text: &str, source: &str, location: &str) -> Option<String> {
     let rest = location.strip_prefix(source)?.strip_prefix(':')?;
     let (line, column) = rest.split_once(':')?;
     let (line, column): (usize, usize) = (line.parse().ok()?, column.parse().ok()?);
     let content = text.lines().nth(line.checked_sub(1)?)?;
+    let (content, column) =
+        ttmr_core::input::line_window(content, column, ttmr_core::input::EXCERPT_CHARS);
     let number = line.to_string();
     let pad = " ".repeat(number.len());
-    let caret = " ".repeat(column.saturating_sub(1).min(content.chars().count()));
+    let caret = " ".repeat(column.saturating_sub(1));
     Some(format!("{number} | {content}\n{pad} | {caret}^"))
 }
 
@@ -101,6 +111,7 @@ impl fmt::Display for CliError {
                 }
             }
             CliError::Read { path, source } => write!(f, "cannot read {path}: {source}"),
+            CliError::TooLarge { path, message } => write!(f, "{path} {message}"),
             CliError::Write { path, source } => {
                 write!(f, "cannot write {}: {source}", path.display())
             }
@@ -134,8 +145,14 @@ impl CliError {
                 return ExitCode::SUCCESS;
             }
         }
+        // Whatever a message quotes, no control character reaches the terminal raw.
+        let message: Vec<String> = self
+            .to_string()
+            .lines()
+            .map(ttmr_core::input::escape)
+            .collect();
         // If stderr itself is gone there is nobody left to tell.
-        let _ = writeln!(io::stderr(), "error: {self}");
+        let _ = writeln!(io::stderr(), "error: {}", message.join("\n"));
         ExitCode::from(self.exit_status())
     }
 }
@@ -156,6 +173,26 @@ mod tests {
             message.ends_with("3 | radius = \"big\"\n  |          ^"),
             "{message}"
         );
+    }
+
+    #[test]
+    fn a_long_line_is_quoted_as_a_short_escaped_window() {
+        let text = format!(
+            "[reference]\nradius = \"{}\u{1b}[31m\"\n",
+            "x".repeat(10_000)
+        );
+        let error = ttmr_core::Error::Scenario {
+            location: Some("x.toml:2:10".into()),
+            message: "invalid type".into(),
+        };
+        let message = CliError::in_scenario(error, &text, "x.toml").to_string();
+        let quoted = message.lines().nth(1).unwrap();
+        assert!(
+            quoted.starts_with("2 | radius = \"xxx") && quoted.ends_with('…'),
+            "{quoted}"
+        );
+        assert!(quoted.chars().count() < 100, "{quoted}");
+        assert!(message.ends_with("\n  |          ^"), "{message}");
     }
 
     #[test]

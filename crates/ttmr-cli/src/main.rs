@@ -3,6 +3,7 @@
 //! into runs.csv (see docs/sweep.md).
 
 mod error;
+mod input;
 mod output;
 mod plot;
 mod progress;
@@ -12,7 +13,7 @@ mod svg;
 mod sweep;
 mod template;
 
-use std::io::{self, Read, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -75,6 +76,15 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let interrupted = match cli.command {
+        Command::Sweep { .. } => {
+            "interrupted: the runs finished so far are kept in runs.csv (continue with --resume)"
+        }
+        _ => "interrupted",
+    };
+    // Ctrl-C removes the temp files being written and exits 130; without a handler (it could not
+    // be installed) Ctrl-C still stops ttmr, and the next run removes what it left.
+    let _ = ctrlc::set_handler(move || output::exit_interrupted(interrupted));
     let result = match cli.command {
         Command::Run { scenario, out } => run(&scenario, out.as_deref()),
         Command::Sweep {
@@ -119,19 +129,7 @@ fn load(path: &Path) -> Result<Loaded, CliError> {
     } else {
         path.display().to_string()
     };
-    let read_error = |source_name: &str| {
-        let path = source_name.to_string();
-        move |source| CliError::Read { path, source }
-    };
-    let text = if from_stdin {
-        let mut text = String::new();
-        io::stdin()
-            .read_to_string(&mut text)
-            .map_err(read_error(&source))?;
-        text
-    } else {
-        std::fs::read_to_string(path).map_err(read_error(&source))?
-    };
+    let text = input::read_toml(path, &source)?;
     let default_name = if from_stdin {
         "stdin".to_string()
     } else {
@@ -144,7 +142,7 @@ fn load(path: &Path) -> Result<Loaded, CliError> {
     } else {
         path.parent().map(Path::to_path_buf).unwrap_or_default()
     };
-    let loader = |file: &str| std::fs::read_to_string(base.join(file));
+    let loader = |file: &str| input::read_referenced(&base.join(file));
     let (scenario, simulation) = ttmr_core::scenario::load(&text, &source, &default_name, &loader)
         .map_err(|e| CliError::in_scenario(e, &text, &source))?;
     Ok(Loaded {

@@ -27,6 +27,9 @@ pub const RUNS_FILE: &str = "runs.csv";
 pub const SWEEP_FILE: &str = "sweep.json";
 /// Folder of the kept trajectories.
 pub const TRAJECTORIES_DIR: &str = "trajectories";
+/// Most worker threads a sweep starts, whatever `--threads` says (more only cost start-up time:
+/// the runs are CPU-bound).
+pub const MAX_THREADS: usize = 256;
 
 /// What `ttmr sweep` was asked to do.
 pub struct Request<'a> {
@@ -45,16 +48,13 @@ pub struct Request<'a> {
 /// Runs the sweep and returns the summary to print.
 pub fn sweep(request: &Request) -> Result<String, CliError> {
     let source = request.path.display().to_string();
-    let text = fs::read_to_string(request.path).map_err(|e| CliError::Read {
-        path: source.clone(),
-        source: e,
-    })?;
+    let text = crate::input::read_toml(request.path, &source)?;
     let folder = request
         .path
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_default();
-    let loader = |file: &str| fs::read_to_string(folder.join(file));
+    let loader = |file: &str| crate::input::read_referenced(&folder.join(file));
     let sweep = Sweep::from_toml_str(&text, &source, &loader)
         .map_err(|e| CliError::in_scenario(e, &text, &source))?;
 
@@ -75,6 +75,8 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
     let description = description(&sweep);
 
     // Rows kept from an interrupted sweep, by run index, as their original text.
+    let trajectories = dir.join(TRAJECTORIES_DIR);
+    output::remove_stale_temp_files(&trajectories)?;
     let done = if request.resume {
         check_description(&dir.join(SWEEP_FILE), &description, &runs_path)?;
         match fs::read_to_string(&runs_path) {
@@ -104,7 +106,6 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
             path: runs_path.clone(),
             source,
         })?;
-    let trajectories = dir.join(TRAJECTORIES_DIR);
     if request.keep_trajectories {
         fs::create_dir_all(&trajectories).map_err(|source| CliError::Write {
             path: trajectories.clone(),
@@ -120,6 +121,7 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
         failed_now: 0,
         stopped: None,
     });
+    let threads = thread_count(request.threads, todo.len());
     let progress = SweepProgress::new(todo.len());
     let started = Instant::now();
     let on_run = |row: RunRow, record: Option<Record>| {
@@ -157,7 +159,7 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
             Err(e) => table.stopped = Some(e),
         }
     };
-    let outcome = sweep.run_many_recorded(&todo, request.threads, &on_run);
+    let outcome = sweep.run_many_recorded(&todo, Some(threads), &on_run);
     let wall_time_s = started.elapsed().as_secs_f64();
     progress.finish();
     let table = table.into_inner().map_err(|_| {
@@ -175,11 +177,6 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
         .map_err(|e| CliError::SweepStopped(Box::new(e)))?;
 
     let failed = table.rows.values().filter(|line| is_failure(line)).count();
-    let threads = request.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(usize::from)
-            .unwrap_or(1)
-    });
     Ok(summary(&Summary {
         sweep: &sweep,
         source: &source,
@@ -192,6 +189,28 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
         runs_path: &runs_path,
         trajectories: request.keep_trajectories.then_some(trajectories.as_path()),
     }))
+}
+
+/// The worker threads for `runs` runs: `requested` (default one per core), at most one per run
+/// and at most [`MAX_THREADS`]; a `--threads` lowered is said on stderr.
+fn thread_count(requested: Option<usize>, runs: usize) -> usize {
+    let cores = std::thread::available_parallelism()
+        .map(usize::from)
+        .unwrap_or(1);
+    let wanted = requested.unwrap_or(cores).max(1);
+    let threads = wanted.min(MAX_THREADS).min(runs.max(1));
+    if let Some(requested) = requested.filter(|n| *n > threads) {
+        let why = if threads == runs.max(1) && runs < MAX_THREADS {
+            format!("one per run to do ({runs})")
+        } else {
+            format!("the most ttmr sweep starts ({MAX_THREADS})")
+        };
+        let _ = writeln!(
+            io::stderr(),
+            "note: --threads {requested} lowered to {threads}: {why}"
+        );
+    }
+    threads
 }
 
 /// The table while the sweep runs.
@@ -231,12 +250,38 @@ fn check_description(
     description: &serde_json::Value,
     runs_path: &Path,
 ) -> Result<(), CliError> {
-    let Ok(text) = fs::read_to_string(path) else {
-        return Ok(()); // nothing to compare with: the header check still applies
+    let text = match fs::read_to_string(path) {
+        Ok(text) => text,
+        // A folder with no results yet: the whole sweep runs.
+        Err(e) if e.kind() == io::ErrorKind::NotFound && !runs_path.exists() => return Ok(()),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => {
+            return Err(CliError::Resume {
+                path: runs_path.to_path_buf(),
+                message: format!(
+                    "the folder has no {SWEEP_FILE}, so which sweep wrote it cannot be checked; \
+                     ttmr does not guess: leave out --resume to start over (runs.csv is \
+                     replaced), or give another --out"
+                ),
+            })
+        }
+        Err(e) => {
+            return Err(CliError::Read {
+                path: path.display().to_string(),
+                source: e,
+            })
+        }
     };
-    let Ok(found) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return Ok(());
-    };
+    let found = serde_json::from_str::<serde_json::Value>(&text)
+        .ok()
+        .filter(|v| v.is_object())
+        .ok_or_else(|| CliError::Resume {
+            path: runs_path.to_path_buf(),
+            message: format!(
+                "{} is not what ttmr sweep writes, so which sweep wrote the folder cannot be \
+                 checked: leave out --resume to start over, or give another --out",
+                path.display()
+            ),
+        })?;
     for field in ["base", "keys", "runs", "seed"] {
         if found.get(field) != description.get(field) {
             return Err(CliError::Resume {

@@ -87,7 +87,7 @@ fn leftover_temp_files(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|name| name.contains(".tmp"))
+        .filter(|name| name.contains("tmp"))
         .collect()
 }
 

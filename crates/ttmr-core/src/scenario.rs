@@ -536,6 +536,7 @@ impl Scenario {
 /// Parses a reference CSV with a header naming t, x, y and optionally theta, v, omega; returns
 /// rows [t, x, y, theta, v, omega] with NaN for absent columns.
 pub fn parse_reference_csv(text: &str) -> std::result::Result<Vec<Vec<f64>>, String> {
+    use crate::input::{excerpt, MAX_CSV_ROWS};
     let mut lines = text
         .lines()
         .enumerate()
@@ -547,17 +548,24 @@ pub fn parse_reference_csv(text: &str) -> std::result::Result<Vec<Vec<f64>>, Str
     let column = |name: &str| names.iter().position(|n| n == name);
     let (Some(t), Some(x), Some(y)) = (column("t"), column("x"), column("y")) else {
         return Err(format!(
-            "header {header:?} must name the columns t, x, y (and optionally theta, v, omega)"
+            "header \"{}\" must name the columns t, x, y (and optionally theta, v, omega)",
+            excerpt(header)
         ));
     };
     let optional = [column("theta"), column("v"), column("omega")];
     let mut rows = Vec::new();
     for (number, line) in lines {
+        if rows.len() == MAX_CSV_ROWS {
+            return Err(format!(
+                "has more than {MAX_CSV_ROWS} rows, the most a reference CSV may have (line {})",
+                number + 1
+            ));
+        }
         let cells: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         let get = |i: usize| -> std::result::Result<f64, String> {
             let cell = cells.get(i).copied().unwrap_or("");
             cell.parse::<f64>()
-                .map_err(|_| format!("line {}: {cell:?} is not a number", number + 1))
+                .map_err(|_| format!("line {}: \"{}\" is not a number", number + 1, excerpt(cell)))
         };
         let mut row = vec![get(t)?, get(x)?, get(y)?];
         for c in optional {

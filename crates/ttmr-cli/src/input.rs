@@ -1,0 +1,137 @@
+//! Reading input files with a bounded reader: a scenario or sweep file (or standard input) of at
+//! most [`MAX_TOML_BYTES`], a file they refer to (a reference CSV, a sweep's base) of at most
+//! [`MAX_CSV_BYTES`]. A larger input is refused after reading at most one byte past the limit
+//! (a regular file by its size, before reading anything), so `ttmr run /dev/zero` stops at once.
+//! Bytes are checked to be UTF-8 here, so a bad byte is reported by line and column.
+
+use std::fs;
+use std::io::{self, Read};
+use std::path::Path;
+
+use ttmr_core::input::{
+    bytes, decode_utf8, invalid_utf8_message, utf8_position, MAX_CSV_BYTES, MAX_TOML_BYTES,
+};
+
+use crate::error::CliError;
+
+/// What is read, for its limit and for messages.
+#[derive(Clone, Copy)]
+pub enum Kind {
+    /// A scenario or sweep file, or standard input.
+    Toml,
+    /// A file a scenario or sweep refers to.
+    Referenced,
+}
+
+impl Kind {
+    fn limit(self) -> u64 {
+        match self {
+            Kind::Toml => MAX_TOML_BYTES,
+            Kind::Referenced => MAX_CSV_BYTES,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Toml => "a scenario or sweep file",
+            Kind::Referenced => "a file a scenario refers to (reference CSV, sweep base)",
+        }
+    }
+}
+
+/// Why an input was not read.
+pub enum ReadError {
+    /// The file could not be opened or read.
+    Io(io::Error),
+    /// The input is larger than its limit: `size` is its size (a regular file, `exact`) or the
+    /// bytes read before stopping (a stream).
+    TooLarge { size: u64, exact: bool, kind: Kind },
+}
+
+impl ReadError {
+    /// What is wrong, to follow the input's name.
+    pub fn describe(&self) -> String {
+        match self {
+            ReadError::Io(e) => e.to_string(),
+            ReadError::TooLarge { size, exact, kind } => {
+                let (limit, what) = (bytes(kind.limit()), kind.name());
+                if *exact {
+                    format!("is {}, more than the {limit} {what} may have", bytes(*size))
+                } else {
+                    format!(
+                        "is more than {limit}, the most {what} may have (reading stopped after \
+                         {size} bytes)"
+                    )
+                }
+            }
+        }
+    }
+}
+
+/// At most `kind`'s limit of bytes from `path` (`-`: standard input).
+pub fn read_bytes(path: &Path, kind: Kind) -> Result<Vec<u8>, ReadError> {
+    let limit = kind.limit();
+    let too_large = |size, exact| ReadError::TooLarge { size, exact, kind };
+    let mut data = Vec::new();
+    if path.as_os_str() == "-" {
+        io::stdin()
+            .lock()
+            .take(limit + 1)
+            .read_to_end(&mut data)
+            .map_err(ReadError::Io)?;
+    } else {
+        let file = fs::File::open(path).map_err(ReadError::Io)?;
+        let metadata = file.metadata().map_err(ReadError::Io)?;
+        if metadata.is_file() && metadata.len() > limit {
+            return Err(too_large(metadata.len(), true));
+        }
+        file.take(limit + 1)
+            .read_to_end(&mut data)
+            .map_err(ReadError::Io)?;
+    }
+    if data.len() as u64 > limit {
+        return Err(too_large(data.len() as u64, false));
+    }
+    Ok(data)
+}
+
+/// A scenario or sweep file (or standard input) as text, named `source` in messages: its size
+/// checked, its bytes checked to be UTF-8 (a bad byte is a located error).
+pub fn read_toml(path: &Path, source: &str) -> Result<String, CliError> {
+    let data = read_bytes(path, Kind::Toml).map_err(|e| match e {
+        ReadError::Io(error) => CliError::Read {
+            path: source.to_string(),
+            source: error,
+        },
+        too_large => CliError::TooLarge {
+            path: source.to_string(),
+            message: too_large.describe(),
+        },
+    })?;
+    // The line of a bad byte is quoted from a lossy copy (made only then).
+    let lossy = std::str::from_utf8(&data)
+        .is_err()
+        .then(|| String::from_utf8_lossy(&data).into_owned());
+    decode_utf8(data, source)
+        .map_err(|e| CliError::in_scenario(e, lossy.as_deref().unwrap_or(""), source))
+}
+
+/// A file a scenario or sweep refers to, for the core's loader: an error says why in words the
+/// core puts after `cannot be read: ` (its size and limit, or the line and column of a bad byte).
+pub fn read_referenced(path: &Path) -> io::Result<String> {
+    let data = read_bytes(path, Kind::Referenced).map_err(|e| match e {
+        ReadError::Io(e) => e,
+        too_large => io::Error::other(too_large.describe()),
+    })?;
+    String::from_utf8(data).map_err(|e| {
+        let offset = e.utf8_error().valid_up_to();
+        let position = utf8_position(e.as_bytes(), offset);
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "at line:column {position}: {}",
+                invalid_utf8_message(e.as_bytes(), offset)
+            ),
+        )
+    })
+}
