@@ -257,7 +257,7 @@ fn an_overflowing_run_count_is_bad_input_with_the_product_written_out() {
     ]);
     let message = assert_clean_bad_input(&output);
     assert!(
-        message.contains("9223372036854775807 = 9223372036854775807 runs"),
+        message.contains("the sweep has 9223372036854775807 runs, more than"),
         "{message}"
     );
     assert!(took < Duration::from_secs(1), "{took:?}");

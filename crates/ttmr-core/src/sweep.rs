@@ -673,9 +673,13 @@ fn run_count(
             } else {
                 "the default; a sweep file may raise it with max_runs = N"
             };
+            let product = if factors.len() > 1 {
+                format!("{} = {total}", factors.join(" × "))
+            } else {
+                total
+            };
             Err(format!(
-                "the sweep has {} = {total} runs, more than the limit of {limit} ({source})",
-                factors.join(" × ")
+                "the sweep has {product} runs, more than the limit of {limit} ({source})"
             ))
         }
     }

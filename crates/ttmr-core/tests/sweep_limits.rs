@@ -68,7 +68,7 @@ fn a_linspace_near_2_to_the_63_is_an_error_not_a_panic() {
         .unwrap_err()
         .to_string();
     assert!(
-        message.contains("9223372036854775807 = 9223372036854775807 runs"),
+        message.contains("the sweep has 9223372036854775807 runs, more than"),
         "{message}"
     );
     assert!(started.elapsed().as_secs_f64() < 1.0);
