@@ -1,9 +1,10 @@
 //! The one place where failures become a message on stderr and an exit status.
 //!
 //! Exit status: 0 success, 2 bad input (any input error of ttmr-core, an unreadable scenario
-//! or reference file, an output folder that cannot be written, a `--resume` folder of another
-//! sweep; clap's usage errors also exit 2), 1 simulation failure ([`ttmr_core::Error::Simulation`])
-//! or a sweep that started and could not go on. A jackknife is an event of a successful run, not
+//! or reference file, an input over its size limit, an output folder that cannot be written, a
+//! `--resume` folder of another sweep; clap's usage errors also exit 2), 1 simulation failure
+//! ([`ttmr_core::Error::Simulation`]) or a sweep that started and could not go on, 130 Ctrl-C
+//! (handled in [`crate::output::exit_interrupted`]). A jackknife is an event of a successful run, not
 //! an error, and a failed run of a sweep is a row of its table.
 
 use std::fmt;

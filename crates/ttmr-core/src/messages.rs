@@ -111,7 +111,7 @@ fn rewrite<T: DeserializeOwned>(message: &str, key: Option<&str>, written: Optio
             format!("table [{key}]")
         };
         let keys = probe_table::<T>(key);
-        let found = written.map_or_else(|| what.to_string(), |w| excerpt(w));
+        let found = written.map_or_else(|| what.to_string(), excerpt);
         let subject = if key.is_empty() {
             found
         } else {
@@ -188,16 +188,16 @@ fn duplicate(text: &str, span: Range<usize>) -> String {
         .trim();
     // The table the key is in, and the line it was first given on.
     let before = &text[..line_start];
-    let (table, table_start) = before
-        .char_indices()
-        .filter(|(i, _)| *i == 0 || before.as_bytes()[i - 1] == b'\n')
-        .filter(|(i, _)| before[*i..].trim_start().starts_with('['))
-        .last()
-        .map(|(i, _)| {
-            let header = before[i..].lines().next().unwrap_or("").trim();
-            (Some(header.to_string()), i)
-        })
-        .unwrap_or((None, 0));
+    let mut table = None;
+    let mut table_start = 0;
+    let mut offset = 0;
+    for line in before.split_inclusive('\n') {
+        if line.trim_start().starts_with('[') {
+            table = Some(line.trim().to_string());
+            table_start = offset;
+        }
+        offset += line.len();
+    }
     let first = before[table_start..]
         .lines()
         .position(|l| {

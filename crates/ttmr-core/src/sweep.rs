@@ -673,10 +673,10 @@ fn run_count(
             } else {
                 "the default; a sweep file may raise it with max_runs = N"
             };
-            let product = if factors.len() > 1 {
-                format!("{} = {total}", factors.join(" × "))
-            } else {
+            let product = if factors == [total.clone()] {
                 total
+            } else {
+                format!("{} = {total}", factors.join(" × "))
             };
             Err(format!(
                 "the sweep has {product} runs, more than the limit of {limit} ({source})"
