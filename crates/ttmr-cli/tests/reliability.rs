@@ -164,7 +164,7 @@ fn a_huge_line_and_escape_sequences_are_quoted_short_and_escaped() {
     let (output, _) = timed(&["check".as_ref(), path.as_os_str()]);
     let message = assert_clean_bad_input(&output);
     assert!(
-        message.contains("unknown key `\\u{1b}[31mred\\u{7}` in [reference]"),
+        message.contains("unknown field `\\u{1b}[31mred\\u{7}` in [reference]"),
         "{message}"
     );
     // A raw escape in the file itself (TOML rejects it in strings, not in comments).

@@ -9,7 +9,7 @@
 //! | `invalid type: map, expected f64` (a date) | `vehicle.robot.body_mass = 1979-05-27: invalid type: a date/time, expected f64` |
 //! | ``unknown variant `x`, expected one of `paper`, …`` | `unknown value "x" for model.dynamics, expected one of "paper", "exact", "kinematic"` |
 //! | `wanted string or table`, `invalid type: unit variant` | `model.dynamics = 3: expected one of "paper", "exact", "kinematic"` |
-//! | ``unknown field `x`, expected one of …`` | ``unknown key `x` in [vehicle], expected one of …`` |
+//! | ``unknown field `x`, expected one of …`` | ``unknown field `x` in [vehicle], expected one of …`` |
 //!
 //! Allowed keys and values are asked of serde itself (a probe value at the same key), so they
 //! never drift from the schema.
@@ -140,7 +140,7 @@ fn rewrite<T: DeserializeOwned>(message: &str, key: Option<&str>, written: Optio
                         .map(|(table, _)| format!(" in [{table}]"))
                 })
                 .unwrap_or_default();
-            return format!("unknown key `{field}`{table}{tail}");
+            return format!("unknown field `{field}`{table}{tail}");
         }
     }
     match key {
@@ -449,7 +449,7 @@ mod tests {
         let m = message(text);
         assert!(
             m.starts_with(
-                "3:1: unknown key `\\u{1b}[31mred` in [reference], expected one of `type`"
+                "3:1: unknown field `\\u{1b}[31mred` in [reference], expected one of `type`"
             ),
             "{m}"
         );
