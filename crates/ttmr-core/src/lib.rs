@@ -40,6 +40,7 @@
 // scenarios, resolution, runs, sweeps. A module imports only from modules below it.
 pub mod error;
 pub mod geometry;
+pub mod input;
 pub mod location;
 pub mod random;
 pub mod trig;
@@ -70,6 +71,7 @@ pub mod tick;
 
 pub mod stepper;
 
+pub(crate) mod messages;
 pub mod scenario;
 
 pub mod resolve;

@@ -13,6 +13,7 @@ pub use reference::{Motion, ReferenceKind, ReferenceSpec};
 
 pub use crate::control::{InnerLoop, Track};
 use crate::error::{Error, Result};
+use crate::input::{invalid_utf8_message, utf8_position};
 pub use crate::location::{line_column, locate_key};
 use crate::model::Dynamics;
 pub use crate::reference::Direction;
@@ -308,11 +309,14 @@ impl Scenario {
     /// Parses TOML text. Malformed TOML, unknown keys and wrong types are errors with line:column.
     pub fn from_toml_str(text: &str) -> Result<Self> {
         toml::from_str::<Scenario>(text).map_err(|e| {
-            let message = e.message().trim_end().to_string();
-            Error::Scenario {
-                location: key_location(text, &message)
-                    .or_else(|| e.span().map(|s| line_column(text, s.start))),
-                message,
+            let error = crate::messages::toml_error::<Scenario>(text, &e);
+            match (error, key_location(text, e.message())) {
+                // A key that does not apply to its section's type: point at the key.
+                (Error::Scenario { message, .. }, Some(location)) => Error::Scenario {
+                    location: Some(location),
+                    message,
+                },
+                (error, _) => error,
             }
         })
     }
@@ -356,9 +360,23 @@ impl Scenario {
     }
 }
 
+/// `bytes` as text, or an error at the first invalid byte: `source:line:column: invalid UTF-8
+/// (byte 0xff at byte offset 12); the file must be UTF-8 text`.
+pub fn decode_utf8(bytes: Vec<u8>, source: &str) -> Result<String> {
+    String::from_utf8(bytes).map_err(|e| {
+        let bytes = e.as_bytes();
+        let offset = e.utf8_error().valid_up_to();
+        Error::Scenario {
+            location: Some(format!("{source}:{}", utf8_position(bytes, offset))),
+            message: invalid_utf8_message(bytes, offset),
+        }
+    })
+}
+
 /// Parses a reference CSV with a header naming t, x, y and optionally theta, v, omega; returns
 /// rows [t, x, y, theta, v, omega] with NaN for absent columns.
 pub fn parse_reference_csv(text: &str) -> std::result::Result<Vec<Vec<f64>>, String> {
+    use crate::input::{excerpt, MAX_CSV_ROWS};
     let mut lines = text
         .lines()
         .enumerate()
@@ -370,17 +388,24 @@ pub fn parse_reference_csv(text: &str) -> std::result::Result<Vec<Vec<f64>>, Str
     let column = |name: &str| names.iter().position(|n| n == name);
     let (Some(t), Some(x), Some(y)) = (column("t"), column("x"), column("y")) else {
         return Err(format!(
-            "header {header:?} must name the columns t, x, y (and optionally theta, v, omega)"
+            "header \"{}\" must name the columns t, x, y (and optionally theta, v, omega)",
+            excerpt(header)
         ));
     };
     let optional = [column("theta"), column("v"), column("omega")];
     let mut rows = Vec::new();
     for (number, line) in lines {
+        if rows.len() == MAX_CSV_ROWS {
+            return Err(format!(
+                "has more than {MAX_CSV_ROWS} rows, the most a reference CSV may have (line {})",
+                number + 1
+            ));
+        }
         let cells: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         let get = |i: usize| -> std::result::Result<f64, String> {
             let cell = cells.get(i).copied().unwrap_or("");
             cell.parse::<f64>()
-                .map_err(|_| format!("line {}: {cell:?} is not a number", number + 1))
+                .map_err(|_| format!("line {}: \"{}\" is not a number", number + 1, excerpt(cell)))
         };
         let mut row = vec![get(t)?, get(x)?, get(y)?];
         for c in optional {
