@@ -1,0 +1,132 @@
+//! Smoke run of the fuzz targets of tools/fuzz (docs/fuzzing.md) inside the test suite: a few
+//! thousand inputs per target, generated and mutated exactly as `ttmr-fuzz` does (the modules
+//! below are the driver's own), each under catch_unwind and a watchdog. Inputs of the known,
+//! unfixed findings listed in docs/fuzzing.md are skipped here (one process: an abort would end
+//! the test binary); the long runs (`tools/fuzz.sh`) run them.
+//!
+//! TTMR_FUZZ_SMOKE_INPUTS (default 10 000) and TTMR_FUZZ_SEED (default 1) change the run.
+
+#[allow(dead_code)]
+#[path = "../../../tools/fuzz/src/campaign.rs"]
+mod campaign;
+#[allow(dead_code)]
+#[path = "../../../tools/fuzz/src/gen.rs"]
+mod gen;
+#[allow(dead_code)]
+#[path = "../../../tools/fuzz/src/mutate.rs"]
+mod mutate;
+#[allow(dead_code)]
+#[path = "../../../tools/fuzz/src/rng.rs"]
+mod rng;
+#[allow(dead_code)]
+#[path = "../../../tools/fuzz/src/targets.rs"]
+mod targets;
+
+use std::collections::HashSet;
+use std::panic::{self, AssertUnwindSafe};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Longest an input may run before the watchdog ends the test binary (printing the input).
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+/// The input being run and since when.
+type Current = Arc<Mutex<Option<(Instant, Vec<u8>)>>>;
+
+fn env_number(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn smoke(target: &str) {
+    let inputs = env_number("TTMR_FUZZ_SMOKE_INPUTS", 10_000);
+    let seed = env_number("TTMR_FUZZ_SEED", 1);
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools/fuzz/corpus");
+    let mut pool = campaign::load_seeds(&corpus, target);
+    assert!(!pool.is_empty(), "no seed corpus in {}", corpus.display());
+    let limits = targets::Limits {
+        ticks: 200,
+        max_run_ticks: 20_000.0,
+    };
+    let current: Current = Arc::new(Mutex::new(None));
+    let watched = Arc::clone(&current);
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let finished = Arc::clone(&done);
+    let name = target.to_string();
+    let watchdog = std::thread::spawn(move || {
+        while !finished.load(std::sync::atomic::Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(100));
+            if let Some((start, input)) = watched.lock().unwrap().as_ref() {
+                if start.elapsed() > TIMEOUT {
+                    eprintln!(
+                        "fuzz smoke {name}: an input ran over {TIMEOUT:?} (hang):\n{}",
+                        String::from_utf8_lossy(input)
+                    );
+                    std::process::abort();
+                }
+            }
+        }
+    });
+    let mut outcomes = HashSet::new();
+    let mut panics = Vec::new();
+    let mut skipped = 0;
+    for index in 0..inputs {
+        let mut rng = rng::Rng::for_input(seed, index);
+        let input = campaign::make_input(target, &mut rng, &pool, None);
+        if targets::known_finding(target, &input).is_some() {
+            skipped += 1;
+            continue;
+        }
+        *current.lock().unwrap() = Some((Instant::now(), input.clone()));
+        let mut obs = targets::ModelObservation::default();
+        let result = panic::catch_unwind(AssertUnwindSafe(|| {
+            campaign::run_target(target, &input, &limits, &mut obs)
+        }));
+        *current.lock().unwrap() = None;
+        match result {
+            Ok(outcome) => {
+                if outcomes.insert(outcome) && pool.len() < 4000 {
+                    pool.push(input);
+                }
+            }
+            Err(_) => panics.push(String::from_utf8_lossy(&input).to_string()),
+        }
+    }
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    watchdog.join().unwrap();
+    println!(
+        "fuzz smoke {target}: {inputs} inputs (seed {seed}), {} distinct outcomes, {skipped} \
+         known-finding inputs skipped, {} panics",
+        outcomes.len(),
+        panics.len()
+    );
+    assert!(
+        panics.is_empty(),
+        "{} inputs panicked (messages above); the first:\n{}",
+        panics.len(),
+        panics[0]
+    );
+}
+
+#[test]
+fn fuzz_smoke_scenario() {
+    smoke("scenario");
+}
+
+#[test]
+fn fuzz_smoke_sweep() {
+    smoke("sweep");
+}
+
+#[test]
+fn fuzz_smoke_csv() {
+    smoke("csv");
+}
+
+#[test]
+fn fuzz_smoke_model() {
+    smoke("model");
+}

@@ -1,0 +1,633 @@
+//! The fuzz targets. Each takes one input (bytes) and returns its outcome class (a short string
+//! with numbers and quoted values blanked, so that "distinct outcomes" counts kinds, not values).
+//! A panic inside is caught by the driver; a property the target checks itself panics too (its
+//! location is then in this file).
+
+use std::ops::ControlFlow;
+
+use nalgebra::{SVector, Vector2};
+use ttmr_core::stepper::{Input, Stepper};
+use ttmr_core::sweep::Sweep;
+use ttmr_core::{scenario, Dynamics, Layout, Model, Scenario, Trailer, Vehicle, STATE_CAPACITY};
+
+use crate::rng::Rng;
+
+/// Settings shared by every target.
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Control ticks of a simulation run at most (then the progress callback stops it).
+    pub ticks: u64,
+    /// Simulations whose t_end/dt is not below this are built but not run.
+    pub max_run_ticks: f64,
+}
+
+/// The CSV every `type = "csv"` reference of the scenario and sweep targets reads.
+pub const REF_CSV: &str = "t,x,y,theta,v,omega\n0,0,0,0,0.5,0\n0.5,0.25,0,0,0.5,0.1\n1,0.5,0.01,0.05,0.5,0.1\n2,1,0.1,0.1,0.5,0.1\n";
+
+/// The base scenario every `base = "…"` of the sweep target reads.
+pub const BASE_TOML: &str = "[vehicle]\npreset = \"paper-fixed-casters\"\n[control]\ntype = \"kanayama\"\n[reference]\ntype = \"circle\"\nradius = 5.0\n[stop]\nt_end = 0.02\n[[vehicle.trailers]]\n[[vehicle.trailers]]\nhitch_to_axle = 0.6\n";
+
+/// Known findings (docs/fuzzing.md, "Findings"), not yet fixed in the core: whether `input` is
+/// one, and which. `ttmr-fuzz --skip-known` and the test suite's smoke run do not run these
+/// inputs (the test suite runs in one process, where an abort would end it); the long runs do.
+pub fn known_finding(target: &str, input: &[u8]) -> Option<&'static str> {
+    if target != "sweep" {
+        return None;
+    }
+    // Read as Sweep::from_toml_str reads it first (SweepSpec), so the check sees what it sees.
+    let spec: ttmr_core::sweep::SweepSpec = toml::from_str(&String::from_utf8_lossy(input)).ok()?;
+    let mut runs: u128 = spec.samples as u128;
+    for vary in &spec.vary {
+        let count = match (&vary.linspace, &vary.values) {
+            (Some((_, _, n)), _) => *n as u128,
+            (None, Some(values)) => values.len() as u128,
+            _ => 1,
+        };
+        // F1: Sweep::from_toml_str materializes every linspace point (32 bytes each) before
+        // anything is checked: a large count aborts on allocation failure or takes seconds.
+        if count > 1_000_000 {
+            return Some("F1 linspace count");
+        }
+        runs = runs.saturating_mul(count.max(1));
+    }
+    // F2: Sweep::len multiplies the grid sizes and samples unchecked (overflow: a panic with
+    // overflow checks, a wrapped run count without).
+    (runs > usize::MAX as u128).then_some("F2 run count overflow")
+}
+
+/// Blanks digits and quoted text, keeps 100 characters: the class of an error message (stages
+/// of one input's outcome are joined with '\t').
+pub fn classify(prefix: &str, message: &str) -> String {
+    let mut out = String::with_capacity(prefix.len() + 100);
+    out.push_str(prefix);
+    out.push(':');
+    let mut in_quote = false;
+    let mut last_digit = false;
+    for c in message.chars() {
+        if out.len() > prefix.len() + 100 {
+            break;
+        }
+        if c == '"' {
+            if !in_quote {
+                out.push_str("\"…\"");
+            }
+            in_quote = !in_quote;
+            continue;
+        }
+        if in_quote {
+            continue;
+        }
+        if c.is_ascii_digit() {
+            if !last_digit {
+                out.push('#');
+            }
+            last_digit = true;
+            continue;
+        }
+        last_digit = false;
+        // One line per outcome in the worker's protocol; '\t' separates a target's stages.
+        out.push(if c.is_control() { ' ' } else { c });
+    }
+    out
+}
+
+fn text_of(input: &[u8]) -> std::borrow::Cow<'_, str> {
+    String::from_utf8_lossy(input)
+}
+
+/// Runs a built simulation for at most `limits.ticks` control ticks, if its length is capped.
+fn run_simulation(sim: &ttmr_core::Simulation, dt: f64, limits: &Limits) -> String {
+    let ticks = sim.t_end() / dt;
+    // NaN counts as long.
+    if ticks.is_nan() || ticks >= limits.max_run_ticks {
+        return "run:skipped-long".into();
+    }
+    let mut count = 0u64;
+    let result = sim.run_with_progress(&mut |_| {
+        count += 1;
+        if count >= limits.ticks {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    });
+    match result {
+        Ok(record) => {
+            // The record's columns all have the same length.
+            let n = record.len();
+            for name in ["t", "x_q", "y_q", "theta_q"] {
+                if let Some(c) = record.column(name) {
+                    assert_eq!(c.len(), n, "record column {name} has another length");
+                }
+            }
+            "run:ok".into()
+        }
+        Err(ttmr_core::Error::Interrupted { .. }) => "run:interrupted".into(),
+        Err(e) => classify("run", &e.to_string()),
+    }
+}
+
+/// A stepper from the scenario, a few steps with velocity and torque inputs.
+fn run_stepper(scenario: &Scenario, rng_seed: u64) -> String {
+    let mut stepper = match Stepper::from_scenario(scenario) {
+        Ok(s) => s,
+        Err(e) => return classify("stepper-new", &e.to_string()),
+    };
+    let mut rng = Rng::new(rng_seed);
+    let dt = scenario.integrator.dt;
+    let mut outcome = "stepper:ok".to_string();
+    for k in 0..5 {
+        let value = |rng: &mut Rng| {
+            if rng.chance(0.9) {
+                rng.range(-1.0, 1.0)
+            } else {
+                *rng.pick(&[0.0, -0.0, 1e308, -1e308, 1e-320, f64::NAN, f64::INFINITY])
+            }
+        };
+        let a = value(&mut rng);
+        let b = value(&mut rng);
+        let input = if k % 2 == 0 {
+            Input::Velocity([a, b])
+        } else {
+            Input::Torque([a, b])
+        };
+        let step_dt = if rng.chance(0.9) { dt } else { value(&mut rng) };
+        if let Err(e) = stepper.step(step_dt, input) {
+            outcome = classify("stepper-step", &e.to_string());
+        }
+    }
+    let _ = stepper.outlines();
+    outcome
+}
+
+/// (a) Scenario::from_toml_str, the to_toml_string round trip, scenario::load (resolve +
+/// Simulation::new), Stepper::from_scenario, and a capped run.
+pub fn scenario_target(input: &[u8], limits: &Limits) -> String {
+    let text = text_of(input);
+    let parsed = match Scenario::from_toml_str(&text) {
+        Ok(s) => s,
+        Err(e) => return classify("parse", &e.to_string()),
+    };
+    // Documented: to_toml_string round-trips through from_toml_str. Compared as text (NaN ≠ NaN).
+    if let Ok(written) = parsed.to_toml_string() {
+        match Scenario::from_toml_str(&written) {
+            Ok(again) => {
+                let rewritten = again
+                    .to_toml_string()
+                    .expect("re-serializing a parsed scenario");
+                assert_eq!(written, rewritten, "to_toml_string does not round-trip");
+            }
+            Err(e) => panic!("to_toml_string output does not parse: {e}\n---\n{written}"),
+        }
+    }
+    let loader = |_: &str| Ok(REF_CSV.to_string());
+    let (scenario, sim) = match scenario::load(&text, "fuzz.toml", "fuzz", &loader) {
+        Ok(pair) => pair,
+        Err(e) => return classify("load", &e.to_string()),
+    };
+    let stepper = run_stepper(&scenario, input.len() as u64);
+    let run = run_simulation(&sim, scenario.integrator.dt, limits);
+    format!("{stepper}\t{run}")
+}
+
+/// (b) Sweep::from_toml_str with a loader that serves BASE_TOML (and REF_CSV), the run count,
+/// the first and last run's parameters and scenarios, and a capped run of the first.
+pub fn sweep_target(input: &[u8], limits: &Limits) -> String {
+    let text = text_of(input);
+    let loader = |path: &str| {
+        if path.ends_with(".csv") {
+            Ok(REF_CSV.to_string())
+        } else if path.contains("missing") {
+            Err(std::io::Error::other("no such file"))
+        } else {
+            Ok(BASE_TOML.to_string())
+        }
+    };
+    let sweep = match Sweep::from_toml_str(&text, "fuzz-study.toml", &loader) {
+        Ok(s) => s,
+        Err(e) => return classify("sweep", &e.to_string()),
+    };
+    let runs = sweep.len();
+    let _ = (
+        sweep.keys(),
+        sweep.base_name(),
+        sweep.seed(),
+        sweep.is_empty(),
+    );
+    if runs == 0 {
+        return "sweep:zero-runs".into();
+    }
+    let _ = sweep.parameters(0);
+    let _ = sweep.parameters(runs - 1);
+    let _ = sweep.to_toml_string();
+    let last = sweep.scenario(runs - 1);
+    let first = match sweep.scenario(0) {
+        Ok(s) => s,
+        Err(e) => return classify("scenario0", &e.to_string()),
+    };
+    let outcome = match ttmr_core::Simulation::new(&first) {
+        Ok(sim) => run_simulation(&sim, first.integrator.dt, limits),
+        Err(e) => classify("sim0", &e.to_string()),
+    };
+    format!(
+        "{}\t{outcome}",
+        if last.is_ok() { "last:ok" } else { "last:err" }
+    )
+}
+
+/// (c) parse_reference_csv, then the same text as the file of a csv reference through
+/// scenario::load (resolve → Reference::from_rows → Simulation::new), and a capped run.
+pub fn csv_target(input: &[u8], limits: &Limits) -> String {
+    let text = text_of(input);
+    let parsed = match scenario::parse_reference_csv(&text) {
+        Ok(rows) => {
+            for row in &rows {
+                assert_eq!(
+                    row.len(),
+                    6,
+                    "a parsed row is not [t, x, y, theta, v, omega]"
+                );
+            }
+            format!("csv:ok-{}", rows.len().min(3))
+        }
+        Err(e) => classify("csv", &e),
+    };
+    // The scenario around it: which one depends on the input length (deterministic).
+    let track = if input.len() % 2 == 0 {
+        "robot"
+    } else {
+        "trailer"
+    };
+    let dynamics = ["paper", "exact", "kinematic"][input.len() % 3];
+    let scenario_text = format!(
+        "[vehicle]\npreset = \"paper-fixed-casters\"\n[model]\ndynamics = \"{dynamics}\"\n\
+         [control]\ntype = \"kanayama\"\ntrack = \"{track}\"\n[reference]\ntype = \"csv\"\n\
+         file = \"ref.csv\"\n[stop]\nt_end = 0.05\n"
+    );
+    let csv_text = text.to_string();
+    let loader = move |_: &str| Ok(csv_text.clone());
+    let loaded = match scenario::load(&scenario_text, "fuzz.toml", "fuzz", &loader) {
+        Ok((scenario, sim)) => run_simulation(&sim, scenario.integrator.dt, limits),
+        Err(e) => classify("load", &e.to_string()),
+    };
+    format!("{parsed}\t{loaded}")
+}
+
+/// (d) One model input: a vehicle (preset, chain of 1–3 trailers), dynamics, a finite state
+/// and torques. Stored as TOML text so a reproducer can be read and edited.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelInput {
+    pub preset: String,
+    pub layouts: Vec<String>,
+    pub dynamics: String,
+    pub swivel_disturbance: bool,
+    /// How it was generated: "moderate" (|positions| ≤ 100, |speeds| ≤ 20, angles ≤ 10) or
+    /// "extreme" (nasty finite values). The target classifies by the values themselves.
+    pub tier: String,
+    pub state: Vec<f64>,
+    pub torque: [f64; 2],
+}
+
+fn layout_of(name: &str) -> Layout {
+    match name {
+        "four-casters" => Layout::FourCasters,
+        "four-casters-free" => Layout::FourCastersFree,
+        _ => Layout::FixedCasters,
+    }
+}
+
+fn layout_name(layout: Layout) -> &'static str {
+    match layout {
+        Layout::FixedCasters => "fixed-casters",
+        Layout::FourCasters => "four-casters",
+        Layout::FourCastersFree => "four-casters-free",
+    }
+}
+
+fn dynamics_of(name: &str) -> Dynamics {
+    match name {
+        "exact" => Dynamics::Exact,
+        "kinematic" => Dynamics::Kinematic,
+        _ => Dynamics::Paper,
+    }
+}
+
+const EXTREME: &[f64] = &[
+    0.0,
+    -0.0,
+    1.0,
+    -1.0,
+    1e308,
+    -1e308,
+    f64::MAX,
+    f64::MIN_POSITIVE,
+    1e-320,
+    5e-324,
+    1e150,
+    -1e150,
+    1e15,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    std::f64::consts::PI,
+    1e6,
+    -1e6,
+];
+
+impl ModelInput {
+    fn vehicle_and_dynamics(&self) -> ttmr_core::Result<(Vehicle, Dynamics)> {
+        let mut vehicle = Vehicle::preset(&self.preset)?;
+        vehicle.trailers = self
+            .layouts
+            .iter()
+            .map(|l| Trailer::paper(layout_of(l)))
+            .collect();
+        Ok((vehicle, dynamics_of(&self.dynamics)))
+    }
+
+    pub fn generate(rng: &mut Rng) -> Self {
+        let preset = rng.pick(&Vehicle::PRESETS).to_string();
+        let base_layout = layout_name(Vehicle::preset(&preset).unwrap().trailers[0].layout);
+        let n = 1 + rng.below(3);
+        let layouts = (0..n)
+            .map(|_| {
+                if rng.chance(0.6) {
+                    base_layout.to_string()
+                } else {
+                    rng.pick(&["fixed-casters", "four-casters", "four-casters-free"])
+                        .to_string()
+                }
+            })
+            .collect();
+        let mut input = ModelInput {
+            preset,
+            layouts,
+            dynamics: rng.pick(&["paper", "exact", "kinematic"]).to_string(),
+            swivel_disturbance: rng.chance(0.5),
+            tier: if rng.chance(0.75) {
+                "moderate"
+            } else {
+                "extreme"
+            }
+            .into(),
+            state: Vec::new(),
+            torque: [0.0; 2],
+        };
+        let len = match input.vehicle_and_dynamics() {
+            Ok((vehicle, _)) => ttmr_core::StateLayout::new(&vehicle).len(),
+            Err(_) => 8,
+        };
+        let layout = input
+            .vehicle_and_dynamics()
+            .map(|(v, _)| ttmr_core::StateLayout::new(&v))
+            .ok();
+        let extreme = input.tier == "extreme";
+        input.state = (0..len)
+            .map(|i| {
+                if extreme && rng.chance(0.5) {
+                    return *rng.pick(EXTREME);
+                }
+                let speed = layout.as_ref().is_some_and(|l| i >= l.first_speed);
+                let position = i < 2;
+                if position {
+                    rng.range(-100.0, 100.0)
+                } else if speed {
+                    rng.range(-20.0, 20.0) * if rng.chance(0.2) { 0.0 } else { 1.0 }
+                } else {
+                    // Angles: anywhere, sometimes exactly at ±π/2 hitch (jackknife).
+                    match rng.below(10) {
+                        0 => std::f64::consts::FRAC_PI_2,
+                        1 => 0.0,
+                        _ => rng.range(-10.0, 10.0),
+                    }
+                }
+            })
+            .collect();
+        input.torque = [0, 1].map(|_| {
+            if extreme && rng.chance(0.5) {
+                *rng.pick(EXTREME)
+            } else {
+                rng.range(-50.0, 50.0)
+            }
+        });
+        input
+    }
+
+    /// 1–3 edits of an input: a state or torque component replaced (extreme value, scaled,
+    /// negated, π/2), or the dynamics, swivel switch or a layout changed.
+    pub fn mutate(&mut self, rng: &mut Rng) {
+        for _ in 0..1 + rng.below(3) {
+            let n = self.state.len();
+            match rng.below(8) {
+                0 => self.dynamics = rng.pick(&["paper", "exact", "kinematic"]).to_string(),
+                1 => self.swivel_disturbance = !self.swivel_disturbance,
+                2 if !self.layouts.is_empty() => {
+                    let i = rng.below(self.layouts.len());
+                    self.layouts[i] = rng
+                        .pick(&["fixed-casters", "four-casters", "four-casters-free"])
+                        .to_string();
+                }
+                3 => {
+                    let i = rng.below(2);
+                    self.torque[i] = *rng.pick(EXTREME);
+                }
+                _ if n > 0 => {
+                    let i = rng.below(n);
+                    let v = self.state[i];
+                    self.state[i] = match rng.below(5) {
+                        0 => *rng.pick(EXTREME),
+                        1 => -v,
+                        2 => v * 1e3,
+                        3 => v * 1e-3,
+                        _ => v + rng.range(-1.0, 1.0),
+                    };
+                    if !self.state[i].is_finite() {
+                        self.state[i] = v;
+                    }
+                    if self.tier == "moderate" && self.state[i].abs() > 100.0 {
+                        self.tier = "extreme".into();
+                    }
+                }
+                _ => {}
+            }
+        }
+        // The state must fit the (possibly changed) layout.
+        if let Ok((vehicle, _)) = self.vehicle_and_dynamics() {
+            let len = ttmr_core::StateLayout::new(&vehicle).len();
+            if rng.chance(0.97) {
+                self.state.resize(len, 0.0);
+            }
+        }
+    }
+
+    pub fn to_text(&self) -> String {
+        let floats = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:?}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let layouts: Vec<String> = self.layouts.iter().map(|l| format!("\"{l}\"")).collect();
+        format!(
+            "# ttmr-fuzz model input: Model::state_derivative / Model::terms\npreset = \"{}\"\nlayouts = [{}]\ndynamics = \"{}\"\nswivel_disturbance = {}\ntier = \"{}\"\nstate = [{}]\ntorque = [{}]\n",
+            self.preset,
+            layouts.join(", "),
+            self.dynamics,
+            self.swivel_disturbance,
+            self.tier,
+            floats(&self.state),
+            floats(&self.torque)
+        )
+    }
+
+    pub fn from_text(text: &str) -> Result<Self, String> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        let string = |k: &str| {
+            table
+                .get(k)
+                .and_then(|v| v.as_str())
+                .map(String::from)
+                .ok_or(format!("{k} missing"))
+        };
+        let floats = |k: &str| -> Result<Vec<f64>, String> {
+            table
+                .get(k)
+                .and_then(|v| v.as_array())
+                .ok_or(format!("{k} missing"))?
+                .iter()
+                .map(|v| {
+                    v.as_float()
+                        .or_else(|| v.as_integer().map(|i| i as f64))
+                        .ok_or(format!("{k}: not a number"))
+                })
+                .collect()
+        };
+        let torque = floats("torque")?;
+        Ok(ModelInput {
+            preset: string("preset")?,
+            layouts: table
+                .get("layouts")
+                .and_then(|v| v.as_array())
+                .ok_or("layouts missing")?
+                .iter()
+                .filter_map(|v| v.as_str().map(String::from))
+                .collect(),
+            dynamics: string("dynamics")?,
+            swivel_disturbance: table
+                .get("swivel_disturbance")
+                .and_then(|v| v.as_bool())
+                .unwrap_or(false),
+            tier: string("tier").unwrap_or_else(|_| "moderate".into()),
+            state: floats("state")?,
+            torque: [
+                torque.first().copied().unwrap_or(0.0),
+                torque.get(1).copied().unwrap_or(0.0),
+            ],
+        })
+    }
+}
+
+/// What the model target saw, beyond "no panic".
+#[derive(Default, Debug, Clone)]
+pub struct ModelObservation {
+    /// A non-finite derivative at a finite state of the moderate tier with a finite,
+    /// invertible mass matrix: worth a look (saved as `odd-model-*`), not asserted.
+    pub suspicious: bool,
+}
+
+fn derivative<const N: usize>(model: &Model, state: &[f64], torque: &Vector2<f64>) -> Vec<f64> {
+    let mut full = SVector::<f64, N>::zeros();
+    full.as_mut_slice()[..state.len()].copy_from_slice(state);
+    let d = model.state_derivative(&full, torque);
+    d.as_slice()[..state.len()].to_vec()
+}
+
+/// (d) Model::new, Model::state_derivative (at the capacity and at the exact length the
+/// simulation uses for one trailer), Model::terms, and what a non-finite derivative comes with.
+pub fn model_target(input: &[u8], _limits: &Limits, obs: &mut ModelObservation) -> String {
+    let parsed = match ModelInput::from_text(&text_of(input)) {
+        Ok(m) => m,
+        Err(e) => return classify("input", &e),
+    };
+    let (vehicle, dynamics) = match parsed.vehicle_and_dynamics() {
+        Ok(v) => v,
+        Err(e) => return classify("vehicle", &e.to_string()),
+    };
+    let model = match Model::new(vehicle, dynamics, parsed.swivel_disturbance) {
+        Ok(m) => m,
+        Err(e) => return classify("model-new", &e.to_string()),
+    };
+    // Finite states and torques only (a mutated text may hold inf or NaN).
+    if !(parsed
+        .state
+        .iter()
+        .chain(&parsed.torque)
+        .all(|v| v.is_finite()))
+    {
+        return "input:non-finite".into();
+    }
+    let len = model.layout().len();
+    if parsed.state.len() != len {
+        // The length check of terms() must reject it (and not panic).
+        let torque = Vector2::new(parsed.torque[0], parsed.torque[1]);
+        return match model.terms(&parsed.state, &torque) {
+            Ok(_) => panic!(
+                "Model::terms accepted a state of length {} (layout {len})",
+                parsed.state.len()
+            ),
+            Err(e) => classify("terms-len", &e.to_string()),
+        };
+    }
+    let torque = Vector2::new(parsed.torque[0], parsed.torque[1]);
+    let full = derivative::<STATE_CAPACITY>(&model, &parsed.state, &torque);
+    // The simulation runs one-trailer layouts at their exact size (8, 10, 11).
+    let exact = match len {
+        8 => Some(derivative::<8>(&model, &parsed.state, &torque)),
+        10 => Some(derivative::<10>(&model, &parsed.state, &torque)),
+        11 => Some(derivative::<11>(&model, &parsed.state, &torque)),
+        _ => None,
+    };
+    let mut outcome = String::from(parsed.dynamics.as_str());
+    if let Some(exact) = &exact {
+        let same = exact.iter().zip(&full).all(|(a, b)| {
+            a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()) || {
+                let scale = a.abs().max(b.abs()).max(1.0);
+                (a - b).abs() <= 1e-9 * scale
+            }
+        });
+        if !same {
+            outcome.push_str(":sized-differs");
+        }
+    }
+    let finite = full.iter().all(|v| v.is_finite());
+    let terms = model.terms(&parsed.state, &torque);
+    let mass_fine = match &terms {
+        Ok(t) => {
+            let m = &t.mass_matrix;
+            m.iter().all(|v| v.is_finite()) && {
+                let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let det = m.clone().lu().determinant();
+                scale > 0.0 && det.is_finite() && det.abs() > 1e-12 * scale.powi(m.nrows() as i32)
+            }
+        }
+        Err(_) => false,
+    };
+    if let Err(e) = &terms {
+        outcome.push_str(&classify(":terms-err", &e.to_string()));
+    }
+    outcome.push_str(match (finite, mass_fine) {
+        (true, _) => ":finite",
+        (false, false) => ":nonfinite-mass-singular-or-nonfinite",
+        (false, true) => ":nonfinite-mass-fine",
+    });
+    // Moderate by value, whatever the file says: |every component| ≤ 100, |torques| ≤ 100 N·m.
+    let moderate = parsed
+        .state
+        .iter()
+        .chain(&parsed.torque)
+        .all(|v| v.abs() <= 100.0);
+    outcome.push_str(if moderate { ":moderate" } else { ":extreme" });
+    if !finite && mass_fine && moderate {
+        obs.suspicious = true;
+    }
+    outcome
+}
