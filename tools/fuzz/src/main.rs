@@ -2,8 +2,9 @@
 //!
 //! ```text
 //! ttmr-fuzz TARGET [--inputs N] [--seed S] [--corpus DIR] [--timeout-ms T] [--ticks K]
-//!                  [--memory-mb M] [--quiet]
-//! ttmr-fuzz replay TARGET FILE... [--timeout-ms T]
+//!                  [--memory-mb M] [--structured P] [--skip-known] [--any-t-end] [--quiet]
+//! ttmr-fuzz replay TARGET FILE... [--timeout-ms T] [--ticks K] [--any-t-end]
+//! ttmr-fuzz sample TARGET N [SEED]
 //! TARGET: scenario | sweep | csv | model | all
 //! ```
 //!
@@ -51,6 +52,7 @@ struct Options {
     memory_mb: u64,
     structured: Option<f64>,
     skip_known: bool,
+    any_t_end: bool,
     quiet: bool,
     worker_start: Option<u64>,
     replay: Vec<PathBuf>,
@@ -59,7 +61,7 @@ struct Options {
 fn usage() -> ! {
     eprintln!(
         "usage: ttmr-fuzz TARGET [--inputs N] [--seed S] [--corpus DIR] [--timeout-ms T] \
-         [--ticks K] [--memory-mb M] [--structured P] [--skip-known] [--quiet]\n       ttmr-fuzz replay TARGET FILE... \
+         [--ticks K] [--memory-mb M] [--structured P] [--skip-known] [--any-t-end] [--quiet]\n       ttmr-fuzz replay TARGET FILE... \
          [--timeout-ms T]\nTARGET: scenario | sweep | csv | model | all"
     );
     std::process::exit(2)
@@ -77,6 +79,7 @@ fn parse_args() -> Options {
         memory_mb: 2048,
         structured: None,
         skip_known: false,
+        any_t_end: false,
         quiet: false,
         worker_start: None,
         replay: Vec::new(),
@@ -117,6 +120,7 @@ fn parse_args() -> Options {
             }
             "--quiet" => o.quiet = true,
             "--skip-known" => o.skip_known = true,
+            "--any-t-end" => o.any_t_end = true,
             "-h" | "--help" => usage(),
             "replay" if o.target.is_empty() && !replay => replay = true,
             _ if a.starts_with("--") => {
@@ -372,7 +376,9 @@ fn worker(o: &Options, start: u64) -> ExitCode {
     start_watchdog(o.timeout_ms);
     let limits = Limits {
         ticks: o.ticks,
-        max_run_ticks: 20_000.0,
+        // Runs are capped at `ticks` control ticks anyway; the t_end/dt cap keeps legitimately
+        // long runs (and their record pre-allocation) out unless --any-t-end.
+        max_run_ticks: if o.any_t_end { f64::INFINITY } else { 20_000.0 },
     };
     let target = o.target.as_str();
     let mut pool = load_seeds(&o.corpus, target);
@@ -494,6 +500,8 @@ fn replay_in_child(o: &Options, input: &[u8]) -> (Option<i32>, String) {
         .arg(&path)
         .args(["--timeout-ms", &o.timeout_ms.to_string()])
         .args(["--memory-mb", &o.memory_mb.to_string()])
+        .args(["--ticks", &o.ticks.to_string()])
+        .args(o.any_t_end.then_some("--any-t-end"))
         .args(["--corpus"])
         .arg(&o.corpus)
         .stdout(Stdio::null())
@@ -555,6 +563,7 @@ fn supervise_one(o: &Options) -> (Tally, u64) {
                     .flatten(),
             )
             .args(o.skip_known.then_some("--skip-known"))
+            .args(o.any_t_end.then_some("--any-t-end"))
             .env("RUST_BACKTRACE", "1")
             .stdout(Stdio::piped())
             .stderr(Stdio::from(stderr_file))
@@ -772,7 +781,9 @@ fn replay(o: &Options) -> ExitCode {
     start_watchdog(o.timeout_ms);
     let limits = Limits {
         ticks: o.ticks,
-        max_run_ticks: 20_000.0,
+        // Runs are capped at `ticks` control ticks anyway; the t_end/dt cap keeps legitimately
+        // long runs (and their record pre-allocation) out unless --any-t-end.
+        max_run_ticks: if o.any_t_end { f64::INFINITY } else { 20_000.0 },
     };
     for path in &o.replay {
         let input = std::fs::read(path).unwrap_or_else(|e| {

@@ -31,6 +31,27 @@ pub const BASE_TOML: &str = "[vehicle]\npreset = \"paper-fixed-casters\"\n[contr
 /// one, and which. `ttmr-fuzz --skip-known` and the test suite's smoke run do not run these
 /// inputs (the test suite runs in one process, where an abort would end it); the long runs do.
 pub fn known_finding(target: &str, input: &[u8]) -> Option<&'static str> {
+    if target == "scenario" {
+        // H1: dopri5 on a scenario with a huge dissipation coefficient (stiff) takes seconds per
+        // 1 ms control tick (h → h_min, up to max_steps), with no error and no progress call.
+        let scenario = Scenario::from_toml_str(&String::from_utf8_lossy(input)).ok()?;
+        if scenario.integrator.method != scenario::Method::Dopri5 {
+            return None;
+        }
+        let vehicle = scenario.vehicle.build().ok()?;
+        let stiff = vehicle.robot.wheel_friction.abs() > 1e5
+            || vehicle.trailers.iter().any(|t| {
+                let c = &t.caster;
+                [
+                    c.rolling_resistance,
+                    c.rolling_resistance_coulomb,
+                    c.swivel_friction,
+                ]
+                .iter()
+                .any(|v| v.abs() > 1e5)
+            });
+        return stiff.then_some("H1 dopri5 stiff");
+    }
     if target != "sweep" {
         return None;
     }
