@@ -86,7 +86,10 @@ pub fn stage(outcome: &str) -> String {
         .split('\t')
         .map(|p| {
             let head = p.split(':').next().unwrap_or(p);
-            if p.starts_with("run:") || p.starts_with("stepper:") || p.starts_with("last:") {
+            if ["run:", "stepper:", "last:", "csv:ok"]
+                .iter()
+                .any(|prefix| p.starts_with(prefix))
+            {
                 p.split(':').take(2).collect::<Vec<_>>().join(":")
             } else if ["paper", "exact", "kinematic"].contains(&head) {
                 p.to_string()

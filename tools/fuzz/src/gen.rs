@@ -581,7 +581,8 @@ pub fn sweep(rng: &mut Rng) -> String {
 }
 
 fn csv_cell(rng: &mut Rng, lo: f64, hi: f64) -> String {
-    match rng.below(40) {
+    // Mostly numbers: one bad cell spoils the file, and the file should often load.
+    match if rng.chance(0.97) { 99 } else { rng.below(14) } {
         0 => "".into(),
         1 => "nan".into(),
         2 => "inf".into(),
@@ -612,7 +613,9 @@ fn csv_cell(rng: &mut Rng, lo: f64, hi: f64) -> String {
 pub fn csv(rng: &mut Rng) -> String {
     let mut names: Vec<String> = ["t", "x", "y", "theta", "v", "omega"]
         .iter()
-        .filter(|_| rng.chance(0.85))
+        .enumerate()
+        .filter(|(i, _)| rng.chance(if *i < 3 { 0.97 } else { 0.7 }))
+        .map(|(_, s)| s)
         .map(|s| s.to_string())
         .collect();
     if rng.chance(0.2) {
@@ -653,7 +656,7 @@ pub fn csv(rng: &mut Rng) -> String {
     };
     let mut t = rng.range(-1.0, 1.0);
     for _ in 0..rows {
-        t += match rng.below(20) {
+        t += match rng.below(300) {
             0 => 0.0,
             1 => -0.1,
             2 => 1e-300,
@@ -662,7 +665,7 @@ pub fn csv(rng: &mut Rng) -> String {
         let cells: Vec<String> = names
             .iter()
             .map(|n| {
-                if n.trim().eq_ignore_ascii_case("t") && rng.chance(0.9) {
+                if n.trim().eq_ignore_ascii_case("t") && rng.chance(0.995) {
                     format!("{t:?}")
                 } else {
                     csv_cell(rng, -5.0, 5.0)
@@ -670,10 +673,10 @@ pub fn csv(rng: &mut Rng) -> String {
             })
             .collect();
         let mut cells = cells;
-        if rng.chance(0.03) {
+        if rng.chance(0.005) {
             cells.pop();
         }
-        if rng.chance(0.03) {
+        if rng.chance(0.01) {
             cells.push("9".into());
         }
         let _ = write!(s, "{}{eol}", cells.join(","));

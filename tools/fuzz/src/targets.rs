@@ -307,7 +307,47 @@ pub struct ModelInput {
     pub tier: String,
     pub state: Vec<f64>,
     pub torque: [f64; 2],
+    /// Vehicle parameters set on top of the preset, by dotted key of the `Vehicle` as TOML
+    /// (`robot.hitch_offset`, `trailers[1].caster.trail`, …).
+    pub params: Vec<(String, f64)>,
 }
+
+/// Vehicle parameters the model target varies (the first trailer's, or `trailers[i]`).
+const MODEL_PARAMS: &[&str] = &[
+    "robot.body_mass",
+    "robot.com_offset",
+    "robot.body_inertia",
+    "robot.wheel_mass",
+    "robot.wheel_radius",
+    "robot.wheel_separation",
+    "robot.wheel_spin_inertia",
+    "robot.hitch_offset",
+    "robot.wheel_friction",
+    "trailers[0].body_mass",
+    "trailers[0].com_offset",
+    "trailers[0].body_inertia",
+    "trailers[0].hitch_offset",
+    "trailers[0].hitch_to_axle",
+    "trailers[0].width",
+    "trailers[0].length",
+    "trailers[0].fixed_wheel_mass",
+    "trailers[0].fixed_wheel_radius",
+    "trailers[0].caster.mass",
+    "trailers[0].caster.trail",
+    "trailers[0].caster.wheel_radius",
+    "trailers[0].caster.spin_inertia",
+    "trailers[0].caster.yaw_inertia",
+    "trailers[0].caster.rolling_resistance",
+    "trailers[0].caster.rolling_resistance_coulomb",
+    "trailers[0].caster.swivel_friction",
+    "trailers[1].hitch_offset",
+    "trailers[1].hitch_to_axle",
+    "trailers[1].caster.trail",
+    "trailers[2].body_mass",
+];
+
+/// Factors applied to a preset value (and a few absolute values).
+const PARAM_FACTORS: &[f64] = &[0.0, 1e-9, 1e-6, 1e-3, 0.1, 0.5, 2.0, 10.0, 1e3, 1e6, -1.0];
 
 fn layout_of(name: &str) -> Layout {
     match name {
@@ -354,6 +394,54 @@ const EXTREME: &[f64] = &[
     -1e6,
 ];
 
+/// A (key, value) for `input`'s vehicle: the preset's value times a factor, or a nasty value.
+fn param(rng: &mut Rng, input: &ModelInput) -> (String, f64) {
+    let mut key = rng.pick(MODEL_PARAMS).to_string();
+    for i in input.layouts.len()..3 {
+        // Only trailers the chain has (mostly).
+        if rng.chance(0.95) {
+            key = key.replace(&format!("trailers[{i}]"), "trailers[0]");
+        }
+    }
+    let mut probe = input.clone();
+    probe.params.clear();
+    let base = probe
+        .vehicle_and_dynamics()
+        .ok()
+        .and_then(|(v, _)| match toml::Value::try_from(&v) {
+            Ok(toml::Value::Table(t)) => lookup(&t, &key),
+            _ => None,
+        })
+        .unwrap_or(1.0);
+    let value = if rng.chance(0.85) {
+        base * rng.pick(PARAM_FACTORS) * rng.range(0.9, 1.1)
+    } else {
+        *rng.pick(EXTREME)
+    };
+    (key, value)
+}
+
+/// The number at a dotted key (`trailers[0].caster.trail`) of a TOML table.
+fn lookup(table: &toml::Table, dotted: &str) -> Option<f64> {
+    let mut value: Option<&toml::Value> = None;
+    let mut current = table;
+    for part in dotted.split('.') {
+        let (name, index) = match part.split_once('[') {
+            Some((name, rest)) => (name, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        let mut v = current.get(name)?;
+        if let Some(i) = index {
+            v = v.as_array()?.get(i)?;
+        }
+        value = Some(v);
+        if let Some(t) = v.as_table() {
+            current = t;
+        }
+    }
+    value?.as_float()
+}
+
 impl ModelInput {
     fn vehicle_and_dynamics(&self) -> ttmr_core::Result<(Vehicle, Dynamics)> {
         let mut vehicle = Vehicle::preset(&self.preset)?;
@@ -362,6 +450,19 @@ impl ModelInput {
             .iter()
             .map(|l| Trailer::paper(layout_of(l)))
             .collect();
+        if !self.params.is_empty() {
+            let mut table = match toml::Value::try_from(&vehicle) {
+                Ok(toml::Value::Table(t)) => t,
+                _ => return Err(ttmr_core::Error::scenario("vehicle as TOML")),
+            };
+            for (key, value) in &self.params {
+                ttmr_core::sweep::set_dotted(&mut table, key, toml::Value::Float(*value))
+                    .map_err(ttmr_core::Error::scenario)?;
+            }
+            vehicle = toml::Value::Table(table)
+                .try_into()
+                .map_err(|e| ttmr_core::Error::scenario(format!("{e}")))?;
+        }
         Ok((vehicle, dynamics_of(&self.dynamics)))
     }
 
@@ -392,7 +493,14 @@ impl ModelInput {
             .into(),
             state: Vec::new(),
             torque: [0.0; 2],
+            params: Vec::new(),
         };
+        // A third of the inputs change 1–3 vehicle parameters (Model::new validates them).
+        if rng.chance(0.33) {
+            for _ in 0..1 + rng.below(3) {
+                input.params.push(param(rng, &input));
+            }
+        }
         let len = match input.vehicle_and_dynamics() {
             Ok((vehicle, _)) => ttmr_core::StateLayout::new(&vehicle).len(),
             Err(_) => 8,
@@ -451,6 +559,10 @@ impl ModelInput {
                     let i = rng.below(2);
                     self.torque[i] = *rng.pick(EXTREME);
                 }
+                4 if rng.chance(0.5) => {
+                    let p = param(rng, self);
+                    self.params.push(p);
+                }
                 _ if n > 0 => {
                     let i = rng.below(n);
                     let v = self.state[i];
@@ -489,14 +601,19 @@ impl ModelInput {
         };
         let layouts: Vec<String> = self.layouts.iter().map(|l| format!("\"{l}\"")).collect();
         format!(
-            "# ttmr-fuzz model input: Model::state_derivative / Model::terms\npreset = \"{}\"\nlayouts = [{}]\ndynamics = \"{}\"\nswivel_disturbance = {}\ntier = \"{}\"\nstate = [{}]\ntorque = [{}]\n",
+            "# ttmr-fuzz model input: Model::state_derivative / Model::terms\npreset = \"{}\"\nlayouts = [{}]\ndynamics = \"{}\"\nswivel_disturbance = {}\ntier = \"{}\"\nstate = [{}]\ntorque = [{}]\nparams = [{}]\n",
             self.preset,
             layouts.join(", "),
             self.dynamics,
             self.swivel_disturbance,
             self.tier,
             floats(&self.state),
-            floats(&self.torque)
+            floats(&self.torque),
+            self.params
+                .iter()
+                .map(|(k, v)| format!("[\"{k}\", {v:?}]"))
+                .collect::<Vec<_>>()
+                .join(", ")
         )
     }
 
@@ -543,6 +660,22 @@ impl ModelInput {
                 torque.first().copied().unwrap_or(0.0),
                 torque.get(1).copied().unwrap_or(0.0),
             ],
+            params: table
+                .get("params")
+                .and_then(|v| v.as_array())
+                .map(|list| {
+                    list.iter()
+                        .filter_map(|pair| {
+                            let pair = pair.as_array()?;
+                            let key = pair.first()?.as_str()?.to_string();
+                            let value = pair.get(1)?;
+                            let value =
+                                value.as_float().or(value.as_integer().map(|i| i as f64))?;
+                            Some((key, value))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
         })
     }
 }
@@ -641,11 +774,16 @@ pub fn model_target(input: &[u8], _limits: &Limits, obs: &mut ModelObservation) 
         (false, true) => ":nonfinite-mass-fine",
     });
     // Moderate by value, whatever the file says: |every component| ≤ 100, |torques| ≤ 100 N·m.
+    // Vehicle parameters count too: each 0 or within 1e-9..1e9 in magnitude.
     let moderate = parsed
         .state
         .iter()
         .chain(&parsed.torque)
-        .all(|v| v.abs() <= 100.0);
+        .all(|v| v.abs() <= 100.0)
+        && parsed
+            .params
+            .iter()
+            .all(|(_, v)| *v == 0.0 || (1e-9..=1e9).contains(&v.abs()));
     outcome.push_str(if moderate { ":moderate" } else { ":extreme" });
     if !finite && mass_fine && moderate {
         obs.suspicious = true;
