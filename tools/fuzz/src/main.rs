@@ -193,6 +193,9 @@ fn install_quiet_hook() {
             .location()
             .map(|l| format!("{}:{}:{}", l.file(), l.line(), l.column()))
             .unwrap_or_default();
+        // The input is over; symbolizing a backtrace can take seconds (DWARF, a loaded
+        // machine), which is not the input's time.
+        WATCH_START.store(0, Ordering::SeqCst);
         let new = seen_locations()
             .lock()
             .map(|mut s| s.insert(location.clone()))
