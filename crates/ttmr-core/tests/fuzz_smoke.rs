@@ -111,6 +111,31 @@ fn smoke(target: &str) {
     );
 }
 
+/// Every finding saved in the corpus (crash-, hang-, abort- files) is one the smoke run knows
+/// to skip; a new finding needs an entry in `targets::known_finding` (or its fix).
+#[test]
+fn saved_findings_are_known() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools/fuzz/corpus");
+    for target in campaign::TARGETS {
+        let Ok(dir) = std::fs::read_dir(corpus.join(target)) else {
+            continue;
+        };
+        for entry in dir.flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            let finding = ["crash-", "hang-", "abort-"]
+                .iter()
+                .any(|p| name.starts_with(p));
+            if finding && !name.ends_with(".txt") {
+                let input = std::fs::read(entry.path()).unwrap();
+                assert!(
+                    targets::known_finding(target, &input).is_some(),
+                    "{target}/{name} is not a known finding (targets::known_finding)"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn fuzz_smoke_scenario() {
     smoke("scenario");

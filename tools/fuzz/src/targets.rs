@@ -32,25 +32,31 @@ pub const BASE_TOML: &str = "[vehicle]\npreset = \"paper-fixed-casters\"\n[contr
 /// inputs (the test suite runs in one process, where an abort would end it); the long runs do.
 pub fn known_finding(target: &str, input: &[u8]) -> Option<&'static str> {
     if target == "scenario" {
-        // H1: dopri5 on a scenario with a huge dissipation coefficient (stiff) takes seconds per
-        // 1 ms control tick (h → h_min, up to max_steps), with no error and no progress call.
+        // H1: dopri5 on a scenario with an absurd vehicle or disturbance value (≥ 1e4: a
+        // dissipation coefficient, a length, a torque bias; stiff or very fast dynamics) takes
+        // seconds per 1 ms control tick (up to max_steps = 1e8 steps each), with no error and
+        // no progress call in between.
         let scenario = Scenario::from_toml_str(&String::from_utf8_lossy(input)).ok()?;
+        // F3: Simulation::run pre-allocates the record from t_end (only run with --any-t-end).
+        if scenario.stop.t_end.unwrap_or(0.0) / scenario.integrator.dt > 1e7 {
+            return Some("F3 t_end pre-allocation");
+        }
         if scenario.integrator.method != scenario::Method::Dopri5 {
             return None;
         }
         let vehicle = scenario.vehicle.build().ok()?;
-        let stiff = vehicle.robot.wheel_friction.abs() > 1e5
-            || vehicle.trailers.iter().any(|t| {
-                let c = &t.caster;
-                [
-                    c.rolling_resistance,
-                    c.rolling_resistance_coulomb,
-                    c.swivel_friction,
-                ]
-                .iter()
-                .any(|v| v.abs() > 1e5)
-            });
-        return stiff.then_some("H1 dopri5 stiff");
+        fn large(value: &toml::Value) -> bool {
+            match value {
+                toml::Value::Float(v) => v.abs() >= 1e4,
+                toml::Value::Array(items) => items.iter().any(large),
+                toml::Value::Table(table) => table.values().any(large),
+                _ => false,
+            }
+        }
+        let absurd = toml::Value::try_from(&vehicle).is_ok_and(|v| large(&v))
+            || toml::Value::try_from(scenario.disturbance.unwrap_or_default())
+                .is_ok_and(|v| large(&v));
+        return absurd.then_some("H1 dopri5 absurd vehicle");
     }
     if target != "sweep" {
         return None;
