@@ -8,7 +8,9 @@ use std::ops::ControlFlow;
 use nalgebra::{SVector, Vector2};
 use ttmr_core::stepper::{Input, Stepper};
 use ttmr_core::sweep::Sweep;
-use ttmr_core::{scenario, Dynamics, Layout, Model, Scenario, Trailer, Vehicle, STATE_CAPACITY};
+use ttmr_core::{
+    scenario, simulation, Dynamics, Layout, Model, Scenario, Trailer, Vehicle, STATE_CAPACITY,
+};
 
 use crate::rng::Rng;
 
@@ -208,7 +210,7 @@ pub fn scenario_target(input: &[u8], limits: &Limits) -> String {
         }
     }
     let loader = |_: &str| Ok(REF_CSV.to_string());
-    let (scenario, sim) = match scenario::load(&text, "fuzz.toml", "fuzz", &loader) {
+    let (scenario, sim) = match simulation::load(&text, "fuzz.toml", "fuzz", &loader) {
         Ok(pair) => pair,
         Err(e) => return classify("load", &e.to_string()),
     };
@@ -293,7 +295,7 @@ pub fn csv_target(input: &[u8], limits: &Limits) -> String {
     );
     let csv_text = text.to_string();
     let loader = move |_: &str| Ok(csv_text.clone());
-    let loaded = match scenario::load(&scenario_text, "fuzz.toml", "fuzz", &loader) {
+    let loaded = match simulation::load(&scenario_text, "fuzz.toml", "fuzz", &loader) {
         Ok((scenario, sim)) => run_simulation(&sim, scenario.integrator.dt, limits),
         Err(e) => classify("load", &e.to_string()),
     };
@@ -712,7 +714,7 @@ pub fn model_target(input: &[u8], _limits: &Limits, obs: &mut ModelObservation) 
         Ok(v) => v,
         Err(e) => return classify("vehicle", &e.to_string()),
     };
-    let model = match Model::new(vehicle, dynamics, parsed.swivel_disturbance) {
+    let model = match Model::new(vehicle, dynamics, parsed.swivel_disturbance.into()) {
         Ok(m) => m,
         Err(e) => return classify("model-new", &e.to_string()),
     };
