@@ -22,8 +22,8 @@ HERE = Path(__file__).resolve().parent
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX signals")
 
-# Runs the entry point named in argv[1] on runs of ~1e6 simulated seconds (about 20 minutes of
-# wall time each); prints "calling" just before the call and, on KeyboardInterrupt, a JSON report.
+# Runs the entry point named in argv[1] on runs of 1e5 simulated seconds (10^8 ticks, the most
+# stop.max_ticks allows by default: about a minute of wall time each); prints "calling" just before the call and, on KeyboardInterrupt, a JSON report.
 CHILD = r"""
 import json, sys, threading, time
 import ttmr
@@ -31,7 +31,7 @@ from support import ROOT, SCENARIOS
 
 def long(text, t_end="t_end = 60.0", rate="rate_hz = 50.0"):
     assert t_end in text and rate in text, text
-    return text.replace(t_end, "t_end = 1.0e6").replace(rate, "rate_hz = 1.0")
+    return text.replace(t_end, "t_end = 1.0e5").replace(rate, "rate_hz = 1.0")
 
 scenario = ttmr.Scenario.from_toml(long((SCENARIOS / "paper-sharp-turns.toml").read_text()))
 study = ttmr.Sweep.from_file(ROOT / "studies" / "hitch-geometry.toml")

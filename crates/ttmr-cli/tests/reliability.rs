@@ -446,7 +446,7 @@ fn ctrl_c_stops_a_run_with_130_and_leaves_no_temp_file() {
     let scenario = dir.join("long.toml");
     std::fs::write(
         &scenario,
-        "[reference]\ntype = \"circle\"\nradius = 5.0\n[stop]\nt_end = 100000.0\n",
+        "[reference]\ntype = \"circle\"\nradius = 5.0\n[stop]\nt_end = 100000.0\n[output]\nrate_hz = 1.0\n",
     )
     .unwrap();
     let out = dir.join("out");

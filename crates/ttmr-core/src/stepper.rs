@@ -79,12 +79,14 @@ impl StepperSettings {
             "must be ≥ 0 N·m/rad",
             |v| v >= 0.0,
         )?;
-        check(
-            "settings.inner.max_torque",
-            inner.max_torque,
-            "must be > 0 N·m",
-            |v| v > 0.0,
-        )?;
+        // The torque limit may be infinite (no limit: a scenario's open-loop torque schedule).
+        if inner.max_torque.is_nan() || inner.max_torque <= 0.0 {
+            return Err(Error::invalid(
+                "settings.inner.max_torque",
+                inner.max_torque,
+                "must be > 0 N·m (infinity: no limit)",
+            ));
+        }
         // Limits may be infinite (no saturation), not NaN or ≤ 0.
         for (field, value) in [
             ("limits.max_speed", self.limits.max_speed),

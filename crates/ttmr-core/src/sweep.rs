@@ -27,19 +27,35 @@ pub struct VarySpec {
     /// Dotted scenario key, e.g. `vehicle.trailer.caster.trail`.
     pub key: String,
     /// Random: uniform on [low, high].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::scenario::exact::option_pair"
+    )]
     pub uniform: Option<[f64; 2]>,
     /// Random: normal [mean, standard deviation].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::scenario::exact::option_pair"
+    )]
     pub normal: Option<[f64; 2]>,
     /// Random: lognormal [μ, σ] of the logarithm.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::scenario::exact::option_pair"
+    )]
     pub lognormal: Option<[f64; 2]>,
     /// Grid axis: explicit values (numbers, strings or booleans).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<toml::Value>>,
     /// Grid axis: [first, last, count] evenly spaced.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::scenario::exact::option_linspace"
+    )]
     pub linspace: Option<(f64, f64, usize)>,
 }
 

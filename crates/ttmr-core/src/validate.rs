@@ -4,13 +4,24 @@
 
 use crate::error::{Error, Result};
 
-/// `value` if it is finite and `ok` holds, else an error naming `field`, the value and `rule`
-/// (e.g. "must be > 0 m").
+/// The largest magnitude of any number a scenario, a vehicle or a setting may hold, in SI units:
+/// 10⁹ (a 10⁹ kg trailer or 10⁹ m path is far beyond any robot; beyond it, the model's products
+/// of masses, lengths and speeds lose their precision or overflow).
+pub const MAX_MAGNITUDE: f64 = 1e9;
+
+/// `value` if it is finite, at most [`MAX_MAGNITUDE`] in magnitude and `ok` holds, else an error
+/// naming `field`, the value and `rule` (e.g. "must be > 0 m").
 pub fn check(field: &str, value: f64, rule: &str, ok: impl Fn(f64) -> bool) -> Result<f64> {
-    if value.is_finite() && ok(value) {
-        Ok(value)
-    } else {
+    if !(value.is_finite() && ok(value)) {
         Err(Error::invalid(field, value, rule))
+    } else if value.abs() > MAX_MAGNITUDE {
+        Err(Error::invalid(
+            field,
+            value,
+            format!("must be at most {MAX_MAGNITUDE:e} in magnitude (SI units)"),
+        ))
+    } else {
+        Ok(value)
     }
 }
 

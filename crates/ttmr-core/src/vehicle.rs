@@ -419,7 +419,12 @@ impl Vehicle {
             let cp = format!("{p}.caster");
             let cp = cp.as_str();
             non_negative(cp, "mass", c.mass, "kg")?;
-            positive(cp, "trail", c.trail, "m (the wheel must trail its kingpin)")?;
+            validate::check(
+                &format!("{cp}.trail"),
+                c.trail,
+                "must be ≥ 1e-6 m (the wheel must trail its kingpin; Ψ̇ divides by d_cw)",
+                |v| v >= 1e-6,
+            )?;
             non_negative(cp, "height", c.height, "m")?;
             positive(cp, "wheel_radius", c.wheel_radius, "m")?;
             non_negative(cp, "spin_inertia", c.spin_inertia, "kg·m²")?;

@@ -1,12 +1,15 @@
 //! `[initial]` → the state a run starts from.
 
 use crate::control::Track;
+use crate::energy::kinetic_energy;
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::placement::{place, CasterHeadings, Placement};
 use crate::reference::Reference;
 use crate::scenario::Scenario;
 use crate::state::State;
+use crate::tick::worst_hitch;
+use crate::validate::{check, MAX_MAGNITUDE};
 
 /// The initial state: the tracked body on the reference at rest unless `[initial]` says
 /// otherwise; casters aligned with their rolling direction.
@@ -20,14 +23,8 @@ pub(super) fn initial_state(
     let vehicle = model.vehicle();
     let layout = model.layout();
     let finite = |field: &str, v: Option<f64>| -> Result<Option<f64>> {
-        match v {
-            Some(x) if !x.is_finite() => Err(Error::invalid(
-                format!("initial.{field}"),
-                x,
-                "must be finite",
-            )),
-            other => Ok(other),
-        }
+        v.map(|x| check(&format!("initial.{field}"), x, "must be finite", |_| true))
+            .transpose()
     };
     let hitch_angles: Vec<f64> = match (&init.hitch_angle, &init.hitch_angles) {
         (Some(_), Some(_)) => {
@@ -46,7 +43,10 @@ pub(super) fn initial_state(
             format!("at most one angle per trailer ({})", layout.trailers),
         ));
     }
-    if hitch_angles.iter().any(|a| !a.is_finite()) {
+    if hitch_angles
+        .iter()
+        .any(|a| !a.is_finite() || a.abs() > MAX_MAGNITUDE)
+    {
         return Err(Error::invalid(
             "initial.hitch_angles",
             format!("{hitch_angles:?}"),
@@ -78,6 +78,9 @@ pub(super) fn initial_state(
     let omega_q = finite("omega_q", init.omega_q)?.unwrap_or(0.0);
     // Free trailers: ω_n as if n did not slip, unless given.
     let given_omega_n = init.omega_n.clone().unwrap_or_default();
+    for rate in &given_omega_n {
+        check("initial.omega_n", *rate, "must be finite (rad/s)", |_| true)?;
+    }
     let free_count = layout.free_yaw.iter().filter(|f| **f).count();
     if given_omega_n.len() > free_count {
         return Err(Error::invalid(
@@ -95,7 +98,10 @@ pub(super) fn initial_state(
                     format!("needs one heading per caster ({})", layout.casters),
                 ));
             }
-            if psi.iter().any(|p| !p.is_finite()) {
+            if psi
+                .iter()
+                .any(|p| !p.is_finite() || p.abs() > MAX_MAGNITUDE)
+            {
                 return Err(Error::invalid(
                     "initial.psi",
                     format!("{psi:?}"),
@@ -118,4 +124,40 @@ pub(super) fn initial_state(
             casters,
         },
     ))
+}
+
+/// The start of a run must be one the run can take: no hitch at or beyond the jackknife angle
+/// (the run would end before it began: refused, naming the key), and a finite kinetic energy and
+/// state derivative (parameters or speeds whose products overflow are refused here, before a
+/// tick).
+pub(super) fn check_start(model: &Model, initial: &State, jackknife_angle: f64) -> Result<()> {
+    let layout = model.layout();
+    let (trailer, angle) = worst_hitch(initial, layout);
+    if angle.abs() >= jackknife_angle {
+        let field = if layout.trailers == 1 {
+            "initial.hitch_angle".to_string()
+        } else {
+            format!("initial.hitch_angles[{}]", trailer - 1)
+        };
+        return Err(Error::invalid(
+            field,
+            angle,
+            format!(
+                "the hitch angle at the start must be below stop.jackknife_angle = \
+                 {jackknife_angle} rad (the run would start jackknifed)"
+            ),
+        ));
+    }
+    let state = &initial.as_slice()[..layout.len()];
+    let energy = kinetic_energy(model, state);
+    let derivative = model.state_derivative(initial, &nalgebra::Vector2::zeros());
+    if !energy.is_finite() || !derivative.iter().all(|v| v.is_finite()) {
+        return Err(Error::invalid(
+            "initial",
+            format!("kinetic energy {energy:e} J"),
+            "the vehicle's dynamics are not finite at the start: a parameter or an initial \
+             speed is too large (or too small) for the model",
+        ));
+    }
+    Ok(())
 }

@@ -50,6 +50,10 @@ pub struct StopRules {
 }
 
 impl StopRules {
+    /// The default `stop.max_ticks`: 10⁸ control ticks (a day at 1 ms takes 8.6·10⁷).
+    pub const DEFAULT_MAX_TICKS: u64 = 100_000_000;
+    /// The default `output.max_samples`: 2·10⁶ recorded samples.
+    pub const DEFAULT_MAX_SAMPLES: u64 = 2_000_000;
     /// The default `stop.jackknife_angle`: π/2 rad.
     pub const DEFAULT_JACKKNIFE_ANGLE: f64 = FRAC_PI_2;
     /// The default `stop.t_end` of a run tracking a reference (a schedule ends with its last
@@ -197,11 +201,43 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
             format!("1/rate_hz must be a whole multiple of integrator.dt = {dt} s"),
         ));
     }
+    let ticks = (t_end / dt).ceil();
+    let max_ticks = scenario
+        .stop
+        .max_ticks
+        .unwrap_or(StopRules::DEFAULT_MAX_TICKS);
+    if ticks > max_ticks as f64 {
+        return Err(Error::invalid(
+            "stop.t_end",
+            t_end,
+            format!(
+                "needs {ticks:.3e} control ticks at integrator.dt = {dt} s, more than \
+                 stop.max_ticks = {max_ticks} (raise stop.max_ticks, or integrator.dt)"
+            ),
+        ));
+    }
+    let samples = (ticks / record_every).ceil() + 2.0;
+    let max_samples = scenario
+        .output
+        .max_samples
+        .unwrap_or(StopRules::DEFAULT_MAX_SAMPLES);
+    if samples > max_samples as f64 {
+        return Err(Error::invalid(
+            "output.rate_hz",
+            rate,
+            format!(
+                "records {samples:.3e} samples over stop.t_end = {t_end} s, more than \
+                 output.max_samples = {max_samples} (lower output.rate_hz, or raise \
+                 output.max_samples)"
+            ),
+        ));
+    }
     let track = match &controller.command {
         Command::Kanayama { track, .. } => *track,
         _ => Track::Robot,
     };
     let initial = initial::initial_state(scenario, &plant, reference.as_ref(), track)?;
+    initial::check_start(&plant, &initial, jackknife_angle)?;
     Ok(Resolved {
         name,
         plant,

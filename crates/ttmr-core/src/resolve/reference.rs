@@ -5,16 +5,16 @@
 use crate::error::{Error, Result};
 use crate::reference::{Reference, ReferenceRow, SpeedProfile, Travel};
 use crate::scenario::{Motion, ReferenceSpec};
-use crate::validate::{required, setting};
+use crate::validate::{required, setting, MAX_MAGNITUDE};
 
 /// Start point, heading and speed profile of a path.
 fn motion(spec: &Motion) -> Result<(f64, f64, f64, SpeedProfile)> {
     let [x0, y0] = spec.start.unwrap_or([0.0, 0.0]);
-    if !(x0.is_finite() && y0.is_finite()) {
+    if !(x0.is_finite() && y0.is_finite()) || x0.abs().max(y0.abs()) > MAX_MAGNITUDE {
         return Err(Error::invalid(
             "reference.start",
             format!("[{x0}, {y0}]"),
-            "must be finite",
+            format!("must be finite and at most {MAX_MAGNITUDE:e} m"),
         ));
     }
     let heading = setting(
@@ -84,11 +84,15 @@ pub(crate) fn build_reference(spec: &ReferenceSpec) -> Result<Reference> {
                     "reference.points is required for type \"waypoints\"",
                 ));
             };
-            if points.iter().flatten().any(|v| !v.is_finite()) {
+            if points
+                .iter()
+                .flatten()
+                .any(|v| !v.is_finite() || v.abs() > MAX_MAGNITUDE)
+            {
                 return Err(Error::invalid(
                     "reference.points",
                     format!("{points:?}"),
-                    "must be finite",
+                    format!("must be finite and at most {MAX_MAGNITUDE:e} m"),
                 ));
             }
             let radius = setting(

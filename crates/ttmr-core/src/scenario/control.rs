@@ -31,10 +31,18 @@ pub struct ScheduleSegment {
     /// End of the piece, s.
     pub until: f64,
     /// Torques [τ_left, τ_right], N·m (torque-schedule).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "super::exact::option_pair"
+    )]
     pub tau: Option<[f64; 2]>,
     /// Velocity [v_q, ω_q] in m/s and rad/s (velocity-schedule).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "super::exact::option_pair"
+    )]
     pub v: Option<[f64; 2]>,
 }
 

@@ -4,6 +4,7 @@
 //! (a CSV reference is loaded through the `loader` passed to [`Scenario::resolve`]).
 
 mod control;
+pub(crate) mod exact;
 mod reference;
 
 use serde::{Deserialize, Serialize};
@@ -245,6 +246,10 @@ pub struct StopSpec {
     /// |Δθ| beyond which the run stops with a jackknife event, rad (default π/2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jackknife_angle: Option<f64>,
+    /// Most control ticks a run may take (default 10⁸: ⌈t_end/dt⌉ above it is refused before
+    /// the run starts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_ticks: Option<u64>,
 }
 
 /// `[output]`.
@@ -253,11 +258,18 @@ pub struct StopSpec {
 pub struct OutputSpec {
     /// Recorded samples per second (1/rate_hz must be a multiple of dt).
     pub rate_hz: f64,
+    /// Most samples a run may record (default 2·10⁶, about 0.5 GB for the widest record; more
+    /// is refused before the run starts).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_samples: Option<u64>,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { rate_hz: 50.0 }
+        OutputSpec {
+            rate_hz: 50.0,
+            max_samples: None,
+        }
     }
 }
 
@@ -268,6 +280,7 @@ pub struct DisturbanceSpec {
     /// Standard deviation of additive white torque noise on each wheel, N·m (per control tick).
     pub torque_noise: f64,
     /// Additive torque bias [left, right], N·m.
+    #[serde(deserialize_with = "exact::pair")]
     pub torque_bias: [f64; 2],
     /// Relative error of the controller's wheel radius: ρ_model = ρ (1 + mismatch).
     pub wheel_radius_mismatch: f64,

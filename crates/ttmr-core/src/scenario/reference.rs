@@ -163,12 +163,14 @@ impl ReferenceSpec {
 struct ReferenceTable {
     #[serde(rename = "type", default)]
     kind: ReferenceKind,
+    #[serde(default, deserialize_with = "super::exact::option_pair")]
     start: Option<[f64; 2]>,
     heading: Option<f64>,
     speed: Option<f64>,
     accel: Option<f64>,
     radius: Option<f64>,
     direction: Option<Direction>,
+    #[serde(default, deserialize_with = "super::exact::option_pairs")]
     points: Option<Vec<[f64; 2]>>,
     corner_radius: Option<f64>,
     closed: Option<bool>,

@@ -54,6 +54,9 @@ pub fn load(
     Ok((scenario, simulation))
 }
 
+/// Most DP5 steps (accepted or rejected) within one control tick.
+pub const DP5_STEPS_PER_TICK: u64 = 100_000;
+
 /// A ready-to-run simulation built from a [`Scenario`].
 #[derive(Debug, Clone)]
 pub struct Simulation {
@@ -166,6 +169,9 @@ impl SizedCall for Run<'_, '_> {
                 atol: resolved.integrator.atol,
                 h_max: dt,
                 dim,
+                // A control tick is one DP5 integration: a budget per tick, so dynamics too
+                // stiff for DP5 fail in a fraction of a second instead of taking hours.
+                max_steps: DP5_STEPS_PER_TICK,
                 ..Default::default()
             })?)),
             Method::Rk4 => Integrator::Rk4,
