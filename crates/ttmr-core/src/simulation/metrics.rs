@@ -183,10 +183,11 @@ impl Stats {
 }
 
 /// RMS and max distance of the recorded point (columns x, y) from the reference path. The path
-/// is sampled every 0.05 s of reference time from 10 s before the start; each sample is compared
-/// with the nearest path segment found by a local descent from the previous sample's nearest
-/// segment (the first sample scans ±10 s), so paths that revisit places are followed, not
-/// confused.
+/// is sampled every 0.05 s of reference time from 10 s before the start, consecutive repeats
+/// dropped (a reference held before its first sample or after its last, a ramp from rest); each
+/// sample is compared with the nearest path segment within ±10 s of its own time, found by a
+/// local descent from the previous sample's nearest segment (the first sample scans the whole
+/// window), so paths that revisit places are followed, not confused.
 pub(crate) fn path_errors(
     reference: &Reference,
     record: &Record,
@@ -198,23 +199,14 @@ pub(crate) fn path_errors(
     if xs.is_empty() {
         return None;
     }
-    const SPACING: f64 = 0.05;
-    const WINDOW: f64 = 10.0;
-    let count = ((t_reached + 2.0 * WINDOW) / SPACING).ceil() as usize + 2;
-    let path: Vec<(f64, f64)> = (0..count)
-        .map(|i| {
-            let s = reference.sample(i as f64 * SPACING - WINDOW);
-            (s.x, s.y)
-        })
-        .collect();
-    let segments = path.len() - 1;
-    let distance_sq =
-        |k: usize, i: usize| point_segment_distance_sq((xs[k], ys[k]), path[i], path[i + 1]);
-    let window = |k: usize| {
-        let lo = ((ts[k] / SPACING).floor().max(0.0)) as usize;
-        let hi = (((ts[k] + 2.0 * WINDOW) / SPACING).ceil() as usize).min(segments - 1);
-        (lo.min(hi), hi)
+    let path = PathSamples::of(reference, t_reached);
+    let segments = path.points.len().saturating_sub(1).max(1);
+    let distance_sq = |k: usize, i: usize| {
+        let a = path.points[i];
+        let b = path.points[(i + 1).min(path.points.len() - 1)];
+        point_segment_distance_sq((xs[k], ys[k]), a, b)
     };
+    let window = |k: usize| path.window(ts[k], segments);
     let (lo, hi) = window(0);
     let mut best = (lo..=hi)
         .min_by(|&a, &b| distance_sq(0, a).total_cmp(&distance_sq(0, b)))
@@ -246,7 +238,57 @@ pub(crate) fn path_errors(
     Some(((sum_sq / xs.len() as f64).sqrt(), max.sqrt()))
 }
 
-fn point_segment_distance_sq(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+/// The reference path as a polyline of distinct consecutive points, with the reference time of
+/// each point.
+pub(crate) struct PathSamples {
+    /// Points (x, y), m.
+    pub points: Vec<(f64, f64)>,
+    /// Reference time of each point, s.
+    pub times: Vec<f64>,
+}
+
+impl PathSamples {
+    /// Spacing of the samples in reference time, s.
+    pub const SPACING: f64 = 0.05;
+    /// How far before and after a recorded sample's time its nearest segment is looked for, s.
+    pub const WINDOW: f64 = 10.0;
+
+    /// The path from `WINDOW` before the start to `WINDOW` after `t_reached`.
+    pub fn of(reference: &Reference, t_reached: f64) -> Self {
+        let count = ((t_reached + 2.0 * Self::WINDOW) / Self::SPACING).ceil() as usize + 2;
+        let mut points: Vec<(f64, f64)> = Vec::with_capacity(count);
+        let mut times = Vec::with_capacity(count);
+        for i in 0..count {
+            let t = i as f64 * Self::SPACING - Self::WINDOW;
+            let s = reference.sample(t);
+            if points.last() != Some(&(s.x, s.y)) {
+                points.push((s.x, s.y));
+                times.push(t);
+            }
+        }
+        PathSamples { points, times }
+    }
+
+    /// Indices (lo, hi) of the segments within ±WINDOW of reference time `t` (segment i runs from
+    /// point i to point i + 1; `segments` of them).
+    pub fn window(&self, t: f64, segments: usize) -> (usize, usize) {
+        let last = segments - 1;
+        // The segment that contains t − WINDOW, and the one that starts at or before t + WINDOW.
+        let lo = self
+            .times
+            .partition_point(|&s| s <= t - Self::WINDOW)
+            .saturating_sub(1)
+            .min(last);
+        let hi = self
+            .times
+            .partition_point(|&s| s <= t + Self::WINDOW)
+            .saturating_sub(1)
+            .min(last);
+        (lo.min(hi), hi.max(lo))
+    }
+}
+
+pub(crate) fn point_segment_distance_sq(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let length_sq = dx * dx + dy * dy;
     let w = if length_sq > 0.0 {
