@@ -99,6 +99,9 @@ class Scenario:
         errors name the key (``<dict> at model.foo: ...``); ``None`` values count as absent. A
         dict or list that contains itself, or nesting deeper than 64 levels, is a ScenarioError
         naming the key."""
+    def with_values(self, values: dict[str, Any]) -> Scenario:
+        """A copy with each dotted key set, e.g. ``{"stop.t_end": 5.0}``; checked like keys in
+        a file (ScenarioError naming the key)."""
     @staticmethod
     def preset(name: str) -> Scenario:
         """A default run of a vehicle preset (one of ``PRESETS``): Kanayama tracking of a 23.5 m
@@ -217,6 +220,12 @@ class Sweep:
     def from_file(path: str | os.PathLike[str]) -> Sweep: ...
     @staticmethod
     def from_toml(text: str) -> Sweep: ...
+    @staticmethod
+    def from_scenario(
+        scenario: Scenario, vary: list[dict[str, Any]], samples: int = 1, seed: int = 0
+    ) -> Sweep:
+        """A sweep of ``scenario`` (in memory) over ``vary``, axes shaped like the ``[[vary]]``
+        tables of a sweep file (``{"key": ..., "linspace": [first, last, count]}``, ...)."""
     def to_toml(self) -> str: ...
     def __len__(self) -> int: ...
     @property

@@ -41,6 +41,10 @@ enum Command {
         /// Output folder [default: out/<scenario name>/].
         #[arg(long, short, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Override a key without editing the file: a dotted key and a TOML value, e.g.
+        /// `--set stop.t_end=5 --set vehicle.trailer.caster.trail=0.05` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
     },
     /// Run every run of a sweep file in parallel; write runs.csv (one row per run) and sweep.json.
     Sweep {
@@ -63,6 +67,9 @@ enum Command {
     Check {
         /// Scenario TOML file, or `-` to read it from standard input.
         scenario: PathBuf,
+        /// Override a key without editing the file (as for `run`; repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
     },
     /// Print a commented template scenario.
     New {
@@ -85,7 +92,11 @@ fn main() -> ExitCode {
     // be installed) Ctrl-C still stops ttmr, and the next run removes what it left.
     let _ = ctrlc::set_handler(move || output::exit_interrupted(interrupted));
     let result = match cli.command {
-        Command::Run { scenario, out } => run(&scenario, out.as_deref()),
+        Command::Run {
+            scenario,
+            out,
+            overrides,
+        } => run(&scenario, out.as_deref(), &overrides),
         Command::Sweep {
             sweep,
             out,
@@ -100,7 +111,10 @@ fn main() -> ExitCode {
             keep_trajectories,
         })
         .and_then(|text| print(&text)),
-        Command::Check { scenario } => check(&scenario),
+        Command::Check {
+            scenario,
+            overrides,
+        } => check(&scenario, &overrides),
         Command::New { preset } => template::template(&preset)
             .map_err(CliError::from)
             .and_then(|text| print(&text)),
@@ -121,7 +135,11 @@ struct Loaded {
 
 /// Reads and builds a scenario: `path` names it in error locations, its stem is the default
 /// name and files it references resolve against its folder (stdin: `stdin`, the current folder).
-fn load(path: &Path) -> Result<Loaded, CliError> {
+fn load(path: &Path, overrides: &[String]) -> Result<Loaded, CliError> {
+    let overrides = overrides
+        .iter()
+        .map(|o| ttmr_core::scenario::parse_override(o))
+        .collect::<Result<Vec<_>, _>>()?;
     let from_stdin = path.as_os_str() == "-";
     let source = if from_stdin {
         "<stdin>".to_string()
@@ -143,7 +161,7 @@ fn load(path: &Path) -> Result<Loaded, CliError> {
     };
     let loader = |file: &str| input::read_referenced(&base.join(file));
     let (scenario, simulation) =
-        ttmr_core::simulation::load(&text, &source, &default_name, &loader)
+        ttmr_core::simulation::load_with(&text, &source, &default_name, &loader, &overrides)
             .map_err(|e| CliError::in_scenario(e, &text, &source))?;
     Ok(Loaded {
         scenario,
@@ -153,12 +171,12 @@ fn load(path: &Path) -> Result<Loaded, CliError> {
 }
 
 /// `ttmr run`.
-fn run(path: &Path, out: Option<&Path>) -> Result<(), CliError> {
+fn run(path: &Path, out: Option<&Path>, overrides: &[String]) -> Result<(), CliError> {
     let Loaded {
         scenario,
         simulation,
         ..
-    } = load(path)?;
+    } = load(path, overrides)?;
     let name = scenario.name.clone().unwrap_or_else(|| "scenario".into());
     let dir = match out {
         Some(dir) => dir.to_path_buf(),
@@ -193,8 +211,8 @@ fn run(path: &Path, out: Option<&Path>) -> Result<(), CliError> {
 }
 
 /// `ttmr check`.
-fn check(path: &Path) -> Result<(), CliError> {
-    let loaded = load(path)?;
+fn check(path: &Path, overrides: &[String]) -> Result<(), CliError> {
+    let loaded = load(path, overrides)?;
     let resolved = ttmr_core::resolve::written_out(&loaded.scenario, loaded.simulation.resolved())?;
     let text = resolved.to_toml_string()?;
     print(&format!(

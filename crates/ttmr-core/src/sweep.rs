@@ -17,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::input::{bytes, MAX_TOML_BYTES};
 use crate::messages::{toml_error, value_message};
 use crate::random::{box_muller, mix, unit_interval, GOLDEN_GAMMA};
+pub use crate::scenario::set_dotted;
 use crate::scenario::Scenario;
 use crate::simulation::{EventKind, Record, Simulation, Summary};
 
@@ -246,64 +247,6 @@ fn standard_normal(seed: u64, run: usize, axis: usize) -> f64 {
     box_muller(u1, u2, 1.0).0
 }
 
-/// Sets a dotted key (`a.b.c`, `a.list[2].c`) in a TOML table, creating tables on the way.
-pub fn set_dotted(
-    table: &mut toml::Table,
-    dotted: &str,
-    value: toml::Value,
-) -> std::result::Result<(), String> {
-    let parts: Vec<&str> = dotted.split('.').collect();
-    let mut current = table;
-    for (i, part) in parts.iter().enumerate() {
-        let last = i + 1 == parts.len();
-        let (name, index) = match part.find('[') {
-            Some(open) if part.ends_with(']') => {
-                let index = part[open + 1..part.len() - 1]
-                    .parse::<usize>()
-                    .map_err(|_| format!("{dotted}: {part:?} is not name[index]"))?;
-                (&part[..open], Some(index))
-            }
-            _ => (*part, None),
-        };
-        if name.is_empty() {
-            return Err(format!("{dotted}: empty key part"));
-        }
-        match index {
-            None if last => {
-                current.insert(name.to_string(), value);
-                return Ok(());
-            }
-            None => {
-                let entry = current
-                    .entry(name.to_string())
-                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                current = entry
-                    .as_table_mut()
-                    .ok_or_else(|| format!("{dotted}: {name} is not a table"))?;
-            }
-            Some(index) => {
-                let list = current
-                    .get_mut(name)
-                    .and_then(|v| v.as_array_mut())
-                    .ok_or_else(|| {
-                        format!("{dotted}: {name} is not an array in the base scenario")
-                    })?;
-                let len = list.len();
-                let item = list
-                    .get_mut(index)
-                    .ok_or_else(|| format!("{dotted}: index {index} out of range (len {len})"))?;
-                if last {
-                    *item = value;
-                    return Ok(());
-                }
-                current = item
-                    .as_table_mut()
-                    .ok_or_else(|| format!("{dotted}: {name}[{index}] is not a table"))?;
-            }
-        }
-    }
-    Ok(())
-}
 
 impl Sweep {
     /// Reads a sweep file (`source` names it in errors); `loader` reads the base scenario (and
@@ -900,3 +843,34 @@ impl Sweep {
             .map_err(|e| Error::scenario(format!("cannot write the sweep as TOML: {e}")))
     }
 }
+
+impl Sweep {
+    /// A sweep of `scenario` (in memory, no file) over the `[[vary]]` axes `vary`, `samples` random
+    /// draws per grid point with `seed`: exactly the sweep of a file with that scenario inlined
+    /// as `[scenario]`, checked the same way before any run.
+    pub fn from_scenario(
+        scenario: &Scenario,
+        vary: Vec<VarySpec>,
+        samples: usize,
+        seed: u64,
+    ) -> Result<Self> {
+        let table: toml::Table = toml::from_str(&scenario.to_toml_string()?)
+            .map_err(|e| Error::scenario(format!("cannot read the scenario back: {e}")))?;
+        let spec = SweepSpec {
+            base: None,
+            scenario: Some(table),
+            samples,
+            seed,
+            vary,
+            max_runs: None,
+        };
+        let text = toml::to_string(&spec)
+            .map_err(|e| Error::scenario(format!("cannot write the sweep as TOML: {e}")))?;
+        Sweep::from_toml_str(&text, "<sweep>", &|path: &str| {
+            Err(std::io::Error::other(format!(
+                "{path}: a sweep built in memory reads no file"
+            )))
+        })
+    }
+}
+

@@ -15,7 +15,7 @@ use crate::error::core;
 /// Build one with `Scenario.from_file(path)`, `Scenario.from_toml(text)`,
 /// `Scenario.from_dict(d)` or `Scenario.preset(name)`; every constructor checks the scenario
 /// exactly as `ttmr run` does and raises `ScenarioError` with the CLI's message. Scenarios are
-/// immutable: to vary a parameter, edit `to_dict()` and call `Scenario.from_dict`. A CSV
+/// immutable: to vary a parameter, `with_values({"stop.t_end": 5.0})` returns a changed copy. A CSV
 /// reference is read once and kept inside the scenario, so a scenario pickles and ships to other
 /// processes without its files.
 #[pyclass(module = "ttmr._core", name = "Scenario", frozen, eq)]
@@ -110,6 +110,30 @@ impl PyScenario {
             ttmr_core::simulation::load(&text, "<dict>", "scenario", &loader_in(cwd))
                 .map(|(inner, _)| PyScenario { inner })
                 .map_err(|e| locate_in_dict(e, &text))
+        })
+    }
+
+    /// A copy with each dotted key set to its value, e.g. `s.with_values({"stop.t_end": 5.0,
+    /// "vehicle.trailer.caster.trail": 0.05, "model.dynamics": "exact"})` (the keys of a sweep
+    /// and of `ttmr run --set`), checked like keys in a file: a wrong key or value raises
+    /// `ScenarioError` naming it.
+    fn with_values(&self, py: Python<'_>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let mut overrides = Vec::with_capacity(values.len());
+        for (key, value) in values.iter() {
+            let key: String = key.extract().map_err(|_| {
+                pyo3::exceptions::PyTypeError::new_err(format!(
+                    "with_values needs str keys (dotted scenario keys), got {}",
+                    type_name(&key)
+                ))
+            })?;
+            let value = py_to_toml(&value, &key)?;
+            overrides.push((key, value));
+        }
+        let scenario = self.inner.clone();
+        core(py, || {
+            let changed = scenario.with_values(&overrides)?;
+            Simulation::new(&changed)?;
+            Ok(PyScenario { inner: changed })
         })
     }
 

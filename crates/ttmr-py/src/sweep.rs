@@ -8,10 +8,10 @@ use std::sync::Mutex;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
-use ttmr_core::sweep::{RunRow, Sweep, METRICS};
+use ttmr_core::sweep::{RunRow, Sweep, VarySpec, METRICS};
 use ttmr_core::Error;
 
-use crate::convert::toml_to_py;
+use crate::convert::{py_to_toml, toml_to_py};
 use crate::error::{core, guarded, to_py_err};
 use crate::interrupt::interruptible;
 use crate::scenario::{loader_in, PyScenario};
@@ -67,6 +67,32 @@ impl PySweep {
     fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
         let loader = loader_in(std::env::current_dir().unwrap_or_default());
         core(py, || Sweep::from_toml_str(text, "<string>", &loader)).map(|inner| PySweep { inner })
+    }
+
+    /// A sweep of a `Scenario` in memory over `vary`, a list of axes shaped like the `[[vary]]`
+    /// tables of a sweep file (`{"key": "vehicle.trailer.caster.trail", "linspace": [0.02, 0.1,
+    /// 5]}`, `{"key": ..., "values": [...]}`, `{"key": ..., "uniform": [low, high]}`, …), with
+    /// `samples` random draws per grid point from `seed`. Checked like a sweep file, before any
+    /// run.
+    #[staticmethod]
+    #[pyo3(signature = (scenario, vary, samples=1, seed=0))]
+    fn from_scenario(
+        py: Python<'_>,
+        scenario: PyRef<'_, PyScenario>,
+        vary: &Bound<'_, PyAny>,
+        samples: usize,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let axes = py_to_toml(vary, "vary")?;
+        let axes: Vec<VarySpec> = axes.try_into().map_err(|e: toml::de::Error| {
+            to_py_err(
+                py,
+                Error::scenario(format!("vary: {}", e.message().trim())),
+            )
+        })?;
+        let scenario = scenario.inner.clone();
+        core(py, || Sweep::from_scenario(&scenario, axes, samples, seed))
+            .map(|inner| PySweep { inner })
     }
 
     /// The sweep as self-contained TOML (base scenario inlined).

@@ -5,11 +5,13 @@
 
 mod control;
 pub(crate) mod exact;
+mod overrides;
 mod reference;
 
 use serde::{Deserialize, Serialize};
 
 pub use control::{ControlKind, ControlSpec, LoopSpec, ScheduleSegment};
+pub use overrides::{parse_override, set_dotted};
 pub use reference::{Motion, ReferenceKind, ReferenceSpec};
 
 pub use crate::control::{InnerLoop, Track};

@@ -34,24 +34,66 @@ use metrics::{Ending, Stats};
 use record::Observed;
 
 /// Reads a scenario the way every front end does: parses `text` (read from `source`, used in
-/// error locations as `source:line:column`), names it `default_name` unless it has a name,
-/// loads what it references through `loader` (paths as written; the front end resolves them
-/// relative to the file) and builds the [`Simulation`], every error located in the text.
+/// error locations as `source:line:column`), names it `default_name` unless it has a name, sets
+/// the `overrides` (dotted keys, as `--set` gives them), loads what it references through
+/// `loader` (paths as written; the front end resolves them relative to the file) and builds the
+/// [`Simulation`], every error located in the text or at the override.
+pub fn load_with(
+    text: &str,
+    source: &str,
+    default_name: &str,
+    loader: &dyn Fn(&str) -> std::io::Result<String>,
+    overrides: &[(String, toml::Value)],
+) -> Result<(Scenario, Simulation)> {
+    let mut scenario = Scenario::from_toml_str(text).map_err(|e| e.locate(text, source))?;
+    if scenario.name.is_none() {
+        scenario.name = Some(default_name.to_string());
+    }
+    if !overrides.is_empty() {
+        scenario = scenario.with_values(overrides)?;
+    }
+    scenario
+        .resolve(loader)
+        .map_err(|e| e.locate(text, source))?;
+    let simulation = Simulation::new(&scenario).map_err(|e| locate_run_error(e, text, source, overrides))?;
+    Ok((scenario, simulation))
+}
+
+/// [`load_with`] without overrides.
 pub fn load(
     text: &str,
     source: &str,
     default_name: &str,
     loader: &dyn Fn(&str) -> std::io::Result<String>,
 ) -> Result<(Scenario, Simulation)> {
-    let mut scenario = Scenario::from_toml_str(text).map_err(|e| e.locate(text, source))?;
-    if scenario.name.is_none() {
-        scenario.name = Some(default_name.to_string());
+    load_with(text, source, default_name, loader, &[])
+}
+
+/// An error of a scenario's values: at the `--set` that gave the key, if one did, else in the
+/// text.
+fn locate_run_error(
+    error: Error,
+    text: &str,
+    source: &str,
+    overrides: &[(String, toml::Value)],
+) -> Error {
+    if let Error::InvalidParameter {
+        location: None,
+        field,
+        value,
+        rule,
+    } = &error
+    {
+        if let Some((key, given)) = overrides.iter().find(|(key, _)| key == field) {
+            return Error::InvalidParameter {
+                location: Some(format!("--set {key}={given}")),
+                field: field.clone(),
+                value: value.clone(),
+                rule: rule.clone(),
+            };
+        }
     }
-    scenario
-        .resolve(loader)
-        .map_err(|e| e.locate(text, source))?;
-    let simulation = Simulation::new(&scenario).map_err(|e| e.locate(text, source))?;
-    Ok((scenario, simulation))
+    error.locate(text, source)
 }
 
 /// Most DP5 steps (accepted or rejected) within one control tick.
