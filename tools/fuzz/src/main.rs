@@ -794,13 +794,15 @@ fn replay(o: &Options) -> ExitCode {
             std::process::exit(2)
         });
         let mut obs = ModelObservation::default();
+        let began = Instant::now();
         WATCH_START.store(now_ms(), Ordering::SeqCst);
         let outcome = run_target(&o.target, &input, &limits, &mut obs);
         WATCH_START.store(0, Ordering::SeqCst);
         println!(
-            "{}: {outcome}{}",
+            "{}: {outcome}{} ({:.1} ms)",
             path.display(),
-            if obs.suspicious { " (suspicious)" } else { "" }
+            if obs.suspicious { " (suspicious)" } else { "" },
+            began.elapsed().as_secs_f64() * 1000.0
         );
     }
     ExitCode::SUCCESS

@@ -31,57 +31,34 @@ pub const BASE_TOML: &str = "[vehicle]\npreset = \"paper-fixed-casters\"\n[contr
 
 /// Known findings (docs/fuzzing.md, "Findings"), not yet fixed in the core: whether `input` is
 /// one, and which. `ttmr-fuzz --skip-known` and the test suite's smoke run do not run these
-/// inputs (the test suite runs in one process, where an abort would end it); the long runs do.
+/// inputs (the test suite runs in one process under a watchdog); the long runs do. A finding
+/// that is fixed leaves this list and its reproducers move to `corpus/TARGET/fixed/`, where the
+/// smoke test's `fixed_findings_stay_fixed` replays them.
 pub fn known_finding(target: &str, input: &[u8]) -> Option<&'static str> {
-    if target == "scenario" {
-        // H1: dopri5 on a scenario with an absurd vehicle or disturbance value (≥ 1e4: a
-        // dissipation coefficient, a length, a torque bias; stiff or very fast dynamics) takes
-        // seconds per 1 ms control tick (up to max_steps = 1e8 steps each), with no error and
-        // no progress call in between.
-        let scenario = Scenario::from_toml_str(&String::from_utf8_lossy(input)).ok()?;
-        // F3: Simulation::run pre-allocates the record from t_end (only run with --any-t-end).
-        if scenario.stop.t_end.unwrap_or(0.0) / scenario.integrator.dt > 1e7 {
-            return Some("F3 t_end pre-allocation");
-        }
-        if scenario.integrator.method != scenario::Method::Dopri5 {
-            return None;
-        }
-        let vehicle = scenario.vehicle.build().ok()?;
-        fn large(value: &toml::Value) -> bool {
-            match value {
-                toml::Value::Float(v) => v.abs() >= 1e4,
-                toml::Value::Array(items) => items.iter().any(large),
-                toml::Value::Table(table) => table.values().any(large),
-                _ => false,
-            }
-        }
-        let absurd = toml::Value::try_from(&vehicle).is_ok_and(|v| large(&v))
-            || toml::Value::try_from(scenario.disturbance.unwrap_or_default())
-                .is_ok_and(|v| large(&v));
-        return absurd.then_some("H1 dopri5 absurd vehicle");
-    }
-    if target != "sweep" {
+    if target != "scenario" {
         return None;
     }
-    // Read as Sweep::from_toml_str reads it first (SweepSpec), so the check sees what it sees.
-    let spec: ttmr_core::sweep::SweepSpec = toml::from_str(&String::from_utf8_lossy(input)).ok()?;
-    let mut runs: u128 = spec.samples as u128;
-    for vary in &spec.vary {
-        let count = match (&vary.linspace, &vary.values) {
-            (Some((_, _, n)), _) => *n as u128,
-            (None, Some(values)) => values.len() as u128,
-            _ => 1,
-        };
-        // F1: Sweep::from_toml_str materializes every linspace point (32 bytes each) before
-        // anything is checked: a large count aborts on allocation failure or takes seconds.
-        if count > 1_000_000 {
-            return Some("F1 linspace count");
-        }
-        runs = runs.saturating_mul(count.max(1));
+    // H1 (what is left of it): dopri5 on a scenario with a large vehicle or disturbance value
+    // (≥ 1e4, now at most 1e9: a dissipation coefficient, a length, a torque bias; stiff or very
+    // fast dynamics). The step budget (DP5_STEPS_PER_TICK) bounds one control tick at about
+    // 0.3–0.5 s, not a run: a tick just under the budget takes up to that long without an error,
+    // so 200 ticks take seconds (a Coulomb rolling resistance of 1e6–1e7: 40–140 ms per tick).
+    let scenario = Scenario::from_toml_str(&String::from_utf8_lossy(input)).ok()?;
+    if scenario.integrator.method != scenario::Method::Dopri5 {
+        return None;
     }
-    // F2: Sweep::len multiplies the grid sizes and samples unchecked (overflow: a panic with
-    // overflow checks, a wrapped run count without).
-    (runs > usize::MAX as u128).then_some("F2 run count overflow")
+    let vehicle = scenario.vehicle.build().ok()?;
+    fn large(value: &toml::Value) -> bool {
+        match value {
+            toml::Value::Float(v) => v.abs() >= 1e4,
+            toml::Value::Array(items) => items.iter().any(large),
+            toml::Value::Table(table) => table.values().any(large),
+            _ => false,
+        }
+    }
+    let absurd = toml::Value::try_from(&vehicle).is_ok_and(|v| large(&v))
+        || toml::Value::try_from(scenario.disturbance.unwrap_or_default()).is_ok_and(|v| large(&v));
+    absurd.then_some("H1 dopri5 large vehicle value")
 }
 
 /// Blanks digits and quoted text, keeps 100 characters: the class of an error message (stages
