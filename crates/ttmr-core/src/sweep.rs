@@ -247,7 +247,6 @@ fn standard_normal(seed: u64, run: usize, axis: usize) -> f64 {
     box_muller(u1, u2, 1.0).0
 }
 
-
 impl Sweep {
     /// Reads a sweep file (`source` names it in errors); `loader` reads the base scenario (and
     /// anything it references) by the path written in the file, relative to the sweep file. Every
@@ -873,4 +872,3 @@ impl Sweep {
         })
     }
 }
-

@@ -107,11 +107,27 @@ fn path_errors_equal_the_brute_force_distance_on_every_reference_type() {
             let summary = &record.summary;
             let case = format!("{reference:?}, track {track}");
             let (rms, max) = brute_force(path, &record, "x_q", "y_q");
-            close(&format!("{case}: robot max"), summary.robot_path_error_max.unwrap(), max);
-            close(&format!("{case}: robot RMS"), summary.robot_path_error_rms.unwrap(), rms);
+            close(
+                &format!("{case}: robot max"),
+                summary.robot_path_error_max.unwrap(),
+                max,
+            );
+            close(
+                &format!("{case}: robot RMS"),
+                summary.robot_path_error_rms.unwrap(),
+                rms,
+            );
             let (rms, max) = brute_force(path, &record, "x_n", "y_n");
-            close(&format!("{case}: trailer max"), summary.trailer_path_error_max.unwrap(), max);
-            close(&format!("{case}: trailer RMS"), summary.trailer_path_error_rms.unwrap(), rms);
+            close(
+                &format!("{case}: trailer max"),
+                summary.trailer_path_error_max.unwrap(),
+                max,
+            );
+            close(
+                &format!("{case}: trailer RMS"),
+                summary.trailer_path_error_rms.unwrap(),
+                rms,
+            );
         }
     }
 }
@@ -169,7 +185,10 @@ fn torque_saturation_fraction_counts_the_ticks_at_the_limit() {
         let torques = record.column(wheel).unwrap();
         let at_limit = torques.iter().filter(|t| t.abs() >= limit).count();
         let want = at_limit as f64 / torques.len() as f64;
-        assert!(want > 0.001, "{wheel}: the scenario should saturate ({want})");
+        assert!(
+            want > 0.001,
+            "{wheel}: the scenario should saturate ({want})"
+        );
         assert_eq!(fraction[k], want, "{wheel}");
     }
     // Open loop without a limit never saturates.

@@ -85,10 +85,7 @@ impl PySweep {
     ) -> PyResult<Self> {
         let axes = py_to_toml(vary, "vary")?;
         let axes: Vec<VarySpec> = axes.try_into().map_err(|e: toml::de::Error| {
-            to_py_err(
-                py,
-                Error::scenario(format!("vary: {}", e.message().trim())),
-            )
+            to_py_err(py, Error::scenario(format!("vary: {}", e.message().trim())))
         })?;
         let scenario = scenario.inner.clone();
         core(py, || Sweep::from_scenario(&scenario, axes, samples, seed))

@@ -55,7 +55,8 @@ pub fn load_with(
     scenario
         .resolve(loader)
         .map_err(|e| e.locate(text, source))?;
-    let simulation = Simulation::new(&scenario).map_err(|e| locate_run_error(e, text, source, overrides))?;
+    let simulation =
+        Simulation::new(&scenario).map_err(|e| locate_run_error(e, text, source, overrides))?;
     Ok((scenario, simulation))
 }
 
