@@ -134,7 +134,7 @@ mod cancelling {
     }
 
     fn long_simulation() -> Simulation {
-        let text = BASE.replace("t_end = 1.0", "t_end = 1.0e5");
+        let text = BASE.replace("t_end = 1.0", "t_end = 1.0e5\n[output]\nrate_hz = 1.0");
         Simulation::new(&Scenario::from_toml_str(&text).expect("scenario")).expect("simulation")
     }
 
@@ -199,7 +199,7 @@ mod cancelling {
     fn a_flag_set_during_long_runs_stops_them_at_once() {
         let text = format!("base = \"base.toml\"\nsamples = 4\n{TRAIL}");
         let s = ttmr_core::sweep::Sweep::from_toml_str(&text, "study.toml", &|_| {
-            Ok(BASE.replace("t_end = 1.0", "t_end = 1.0e5"))
+            Ok(BASE.replace("t_end = 1.0", "t_end = 1.0e5\n[output]\nrate_hz = 1.0"))
         })
         .expect("sweep");
         let rows = Mutex::new(Vec::new());
