@@ -207,11 +207,7 @@ impl RunRow {
         let Some(s) = &self.summary else {
             return [None; METRICS.len()];
         };
-        let jackknife = s
-            .events
-            .iter()
-            .find(|e| matches!(e.kind, EventKind::Jackknife { .. }))
-            .map(|e| e.t);
+        let jackknife = self.jackknife_t();
         [
             Some(s.t_reached),
             s.rms_tracking_error,
@@ -230,6 +226,22 @@ impl RunRow {
             jackknife,
             Some(s.ticks as f64),
         ]
+    }
+
+    /// Whether the run jackknifed: its summary has a jackknife event. A jackknife ends a run (it
+    /// is an event of a successful run), so a failed run never jackknifed.
+    pub fn jackknifed(&self) -> bool {
+        self.jackknife_t().is_some()
+    }
+
+    /// When the run jackknifed (its first jackknife event), if it did.
+    fn jackknife_t(&self) -> Option<f64> {
+        self.summary.as_ref().and_then(|s| {
+            s.events
+                .iter()
+                .find(|e| matches!(e.kind, EventKind::Jackknife { .. }))
+                .map(|e| e.t)
+        })
     }
 }
 

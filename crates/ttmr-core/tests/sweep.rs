@@ -1,6 +1,6 @@
 //! Sweeps: reproducible parameters, key checking before any run, failures recorded as rows.
 
-use ttmr_core::sweep::Sweep;
+use ttmr_core::sweep::{Sweep, METRICS};
 
 const BASE: &str = r#"
 [vehicle]
@@ -82,6 +82,34 @@ fn a_failing_run_is_a_row_with_its_error() {
         message.contains("vehicle.robot.body_mass = -5"),
         "{message}"
     );
+}
+
+#[test]
+fn a_run_jackknifed_when_its_summary_has_a_jackknife_event() {
+    // samples = 3: runs 0-2 fold at once (0.01 rad), runs 3-5 do not; runs 6-11 have a negative
+    // mass and fail.
+    let s = sweep(
+        "[[vary]]\nkey = \"vehicle.robot.body_mass\"\nvalues = [50.0, -5.0]\n\
+         [[vary]]\nkey = \"stop.jackknife_angle\"\nvalues = [0.01, 1.5]\n",
+    )
+    .expect("sweep");
+    let jackknife_t = METRICS
+        .iter()
+        .position(|m| *m == "jackknife_t")
+        .expect("column");
+    let folded = s.run(0);
+    assert!(folded.jackknifed(), "{folded:?}");
+    let t = folded.metrics()[jackknife_t].expect("jackknife_t");
+    assert!(t > 0.0 && t < 1.0, "jackknife at {t}");
+    let upright = s.run(3);
+    assert!(
+        upright.error.is_none() && !upright.jackknifed(),
+        "{upright:?}"
+    );
+    assert_eq!(upright.metrics()[jackknife_t], None);
+    // A jackknife ends a run: a failed run never reached one.
+    let failed = s.run(6);
+    assert!(failed.error.is_some() && !failed.jackknifed(), "{failed:?}");
 }
 
 #[test]
