@@ -85,6 +85,7 @@ pub struct SweepProgress {
     bar: Option<ProgressBar>,
     shown: AtomicBool,
     failed: AtomicU64,
+    jackknifed: AtomicU64,
 }
 
 impl SweepProgress {
@@ -101,17 +102,25 @@ impl SweepProgress {
             bar,
             shown: AtomicBool::new(false),
             failed: AtomicU64::new(0),
+            jackknifed: AtomicU64::new(0),
         }
     }
 
-    /// Counts one finished run (`failed`: it ended with an error).
-    pub fn run_finished(&self, failed: bool) {
+    /// Counts one finished run (`failed`: it ended with an error; `jackknifed`: it stopped at a
+    /// jackknife).
+    pub fn run_finished(&self, failed: bool, jackknifed: bool) {
         let Some(bar) = &self.bar else {
             return;
         };
-        if failed {
-            let failures = self.failed.fetch_add(1, Ordering::Relaxed) + 1;
-            bar.set_message(format!("{failures} failed"));
+        if failed || jackknifed {
+            let failures = self.failed.fetch_add(u64::from(failed), Ordering::Relaxed);
+            let folds = self
+                .jackknifed
+                .fetch_add(u64::from(jackknifed), Ordering::Relaxed);
+            bar.set_message(counts(
+                failures + u64::from(failed),
+                folds + u64::from(jackknifed),
+            ));
         }
         bar.inc(1);
         if self.started.elapsed() >= SHOW_AFTER && !self.shown.swap(true, Ordering::Relaxed) {
@@ -128,6 +137,19 @@ impl SweepProgress {
     }
 }
 
+/// The message of the sweep's bar: the failed and the jackknifed runs so far, each once there is
+/// one (`2 failed, 18 jackknifed`).
+fn counts(failed: u64, jackknifed: u64) -> String {
+    let mut parts = Vec::new();
+    if failed > 0 {
+        parts.push(format!("{failed} failed"));
+    }
+    if jackknifed > 0 {
+        parts.push(format!("{jackknifed} jackknifed"));
+    }
+    parts.join(", ")
+}
+
 /// A bar of `len` steps whose first frame already shows `position` and `message`.
 fn new_bar(len: u64, template: &str, position: u64, message: String) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden());
@@ -138,4 +160,17 @@ fn new_bar(len: u64, template: &str, position: u64, message: String) -> Progress
     bar.set_message(message);
     bar.set_draw_target(ProgressDrawTarget::stderr());
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_bar_counts_failed_and_jackknifed_runs() {
+        assert_eq!(counts(0, 0), "");
+        assert_eq!(counts(2, 0), "2 failed");
+        assert_eq!(counts(0, 18), "18 jackknifed");
+        assert_eq!(counts(2, 18), "2 failed, 18 jackknifed");
+    }
 }

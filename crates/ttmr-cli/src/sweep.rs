@@ -27,6 +27,8 @@ pub const RUNS_FILE: &str = "runs.csv";
 pub const SWEEP_FILE: &str = "sweep.json";
 /// Folder of the kept trajectories.
 pub const TRAJECTORIES_DIR: &str = "trajectories";
+/// The last column of runs.csv: whether the run jackknifed (`true`/`false`).
+pub const JACKKNIFED: &str = "jackknifed";
 /// Most worker threads a sweep starts, whatever `--threads` says (more only cost start-up time:
 /// the runs are CPU-bound).
 pub const MAX_THREADS: usize = 256;
@@ -80,7 +82,20 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
     let done = if request.resume {
         check_description(&dir.join(SWEEP_FILE), &description, &runs_path)?;
         match fs::read_to_string(&runs_path) {
-            Ok(table) => finished_rows(&table, &header, &sweep, &runs_path)?,
+            Ok(table) => {
+                let (rows, columns) = finished_rows(&table, &header, &sweep, &runs_path)?;
+                if columns == Columns::BeforeJackknifed {
+                    let _ = writeln!(
+                        io::stderr(),
+                        "note: {} has no {JACKKNIFED} column (an earlier ttmr wrote it): its {} \
+                         rows are given one from their jackknife_t (true where it is set), and \
+                         the table is rewritten with it",
+                        runs_path.display(),
+                        rows.len()
+                    );
+                }
+                rows
+            }
             Err(e) if e.kind() == io::ErrorKind::NotFound => BTreeMap::new(),
             Err(e) => {
                 return Err(CliError::Read {
@@ -119,6 +134,7 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
         writer: BufWriter::new(file),
         rows: done,
         failed_now: 0,
+        jackknifed_now: 0,
         stopped: None,
     });
     let threads = thread_count(request.threads, todo.len());
@@ -140,6 +156,7 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
             return;
         }
         let line = row_line(&row);
+        let (failed, jackknifed) = (row.error.is_some(), row.jackknifed());
         let written = kept.and_then(|()| {
             table
                 .writer
@@ -152,9 +169,17 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
         });
         match written {
             Ok(()) => {
-                table.failed_now += usize::from(row.error.is_some());
-                table.rows.insert(row.run, line);
-                progress.run_finished(row.error.is_some());
+                table.failed_now += usize::from(failed);
+                table.jackknifed_now += usize::from(jackknifed);
+                table.rows.insert(
+                    row.run,
+                    Finished {
+                        line,
+                        failed,
+                        jackknifed,
+                    },
+                );
+                progress.run_finished(failed, jackknifed);
             }
             Err(e) => table.stopped = Some(e),
         }
@@ -175,8 +200,20 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
     drop(table.writer);
     write_table(&runs_path, &header, &table.rows)
         .map_err(|e| CliError::SweepStopped(Box::new(e)))?;
+    let failed = table.rows.values().filter(|row| row.failed).count();
+    let jackknifed = table.rows.values().filter(|row| row.jackknifed).count();
+    // The counts go into sweep.json once the table is complete.
+    let mut complete = description;
+    if let Some(fields) = complete.as_object_mut() {
+        fields.insert("failed".into(), failed.into());
+        fields.insert(JACKKNIFED.into(), jackknifed.into());
+    }
+    write_atomic(&dir.join(SWEEP_FILE), |w| {
+        let text = serde_json::to_string_pretty(&complete).map_err(io::Error::other)?;
+        writeln!(w, "{text}")
+    })
+    .map_err(|e| CliError::SweepStopped(Box::new(e)))?;
 
-    let failed = table.rows.values().filter(|line| is_failure(line)).count();
     Ok(summary(&Summary {
         sweep: &sweep,
         source: &source,
@@ -184,6 +221,8 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
         resumed,
         failed,
         failed_now: table.failed_now,
+        jackknifed,
+        jackknifed_now: table.jackknifed_now,
         wall_time_s,
         threads,
         runs_path: &runs_path,
@@ -218,20 +257,39 @@ struct Table {
     /// runs.csv, opened for appending.
     writer: BufWriter<fs::File>,
     /// Every finished row (resumed and new) by run index.
-    rows: BTreeMap<usize, String>,
+    rows: BTreeMap<usize, Finished>,
     /// Failed runs among those run now.
     failed_now: usize,
+    /// Jackknifed runs among those run now.
+    jackknifed_now: usize,
     /// The first write failure; once set, no more rows are written.
     stopped: Option<CliError>,
 }
 
-/// The columns of runs.csv: `run`, each varied key, each metric, `error`.
+/// A finished row of runs.csv: its text (with the newline) and what it says.
+struct Finished {
+    line: String,
+    failed: bool,
+    jackknifed: bool,
+}
+
+/// The columns of runs.csv: `run`, each varied key, each metric, `error`, `jackknifed`.
+/// (`jackknifed` came last, after the others, so that every earlier column kept its place.)
 fn header(sweep: &Sweep) -> Vec<String> {
     std::iter::once("run".to_string())
         .chain(sweep.keys().iter().cloned())
         .chain(METRICS.iter().map(|m| m.to_string()))
-        .chain(std::iter::once("error".to_string()))
+        .chain(["error".to_string(), JACKKNIFED.to_string()])
         .collect()
+}
+
+/// Which columns an existing runs.csv has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Columns {
+    /// This sweep's.
+    Current,
+    /// This sweep's less the last, `jackknifed`: written by a ttmr from before that column.
+    BeforeJackknifed,
 }
 
 /// sweep.json: what a results folder holds, checked again by `--resume`.
@@ -301,38 +359,52 @@ fn check_description(
 /// The complete rows of an existing runs.csv, checked against this sweep: the header must match,
 /// and each row's parameters must be the ones this sweep gives its run. A last line without its
 /// newline (the sweep was killed while writing it) is dropped; a repeated run is kept once.
+///
+/// A table written before runs.csv had its last column, `jackknifed`, is accepted: each row is
+/// given the cell from its `jackknife_t` (set exactly when the run jackknifed), so the rows are
+/// the ones this sweep writes.
 fn finished_rows(
     table: &str,
     header: &[String],
     sweep: &Sweep,
     path: &Path,
-) -> Result<BTreeMap<usize, String>, CliError> {
+) -> Result<(BTreeMap<usize, Finished>, Columns), CliError> {
     let resume_error = |message: String| CliError::Resume {
         path: path.to_path_buf(),
         message,
     };
     let mut records = records(table).into_iter();
     let Some((_, first)) = records.next() else {
-        return Ok(BTreeMap::new()); // empty or a torn header: nothing finished
+        // Empty or a torn header: nothing finished.
+        return Ok((BTreeMap::new(), Columns::Current));
     };
     let found = fields(first);
-    if found != header {
+    let columns = if found == header {
+        Columns::Current
+    } else if header.split_last().map(|(_, before)| before) == Some(&found[..]) {
+        Columns::BeforeJackknifed
+    } else {
         return Err(resume_error(format!(
             "its columns are\n  {}\nbut this sweep's are\n  {}\ngive another --out, or leave \
              out --resume to start over",
             found.join(","),
             header.join(",")
         )));
-    }
+    };
     let keys = sweep.keys();
+    let error_at = 1 + keys.len() + METRICS.len();
+    let jackknife_t_at = METRICS
+        .iter()
+        .position(|m| *m == "jackknife_t")
+        .map(|i| 1 + keys.len() + i);
     let mut rows = BTreeMap::new();
     for (line, raw) in records {
         let cells = fields(raw);
-        if cells.len() != header.len() {
+        if cells.len() != found.len() {
             return Err(resume_error(format!(
                 "line {line} has {} cells, the header {}",
                 cells.len(),
-                header.len()
+                found.len()
             )));
         }
         let run = cells[0]
@@ -356,9 +428,33 @@ fn finished_rows(
                 )));
             }
         }
-        rows.entry(run).or_insert_with(|| raw.to_string());
+        let failed = cells.get(error_at).is_some_and(|cell| !cell.is_empty());
+        let (jackknifed, text) = match columns {
+            Columns::Current => match cells.last().map(String::as_str) {
+                Some("true") => (true, raw.to_string()),
+                Some("false") => (false, raw.to_string()),
+                other => {
+                    return Err(resume_error(format!(
+                        "line {line}: run {run} has {JACKKNIFED} = {}, not true or false",
+                        other.unwrap_or_default()
+                    )))
+                }
+            },
+            Columns::BeforeJackknifed => {
+                let jackknifed = jackknife_t_at
+                    .and_then(|at| cells.get(at))
+                    .is_some_and(|cell| !cell.is_empty());
+                let kept = raw.strip_suffix('\n').unwrap_or(raw);
+                (jackknifed, format!("{kept},{jackknifed}\n"))
+            }
+        };
+        rows.entry(run).or_insert(Finished {
+            line: text,
+            failed,
+            jackknifed,
+        });
     }
-    Ok(rows)
+    Ok((rows, columns))
 }
 
 /// The complete records of a CSV text (each with the line it starts on and its text including
@@ -438,24 +534,20 @@ fn row_line(row: &RunRow) -> String {
             .map(|m| m.map(|v| format!("{v}")).unwrap_or_default()),
     );
     cells.push(row.error.as_deref().map(quoted).unwrap_or_default());
+    cells.push(row.jackknifed().to_string());
     cells.join(",") + "\n"
-}
-
-/// Whether a row of runs.csv records a failed run: its last cell, `error`, is not empty.
-fn is_failure(line: &str) -> bool {
-    !line.ends_with(",\n")
 }
 
 /// Writes runs.csv atomically: the header, then `rows` in run order.
 fn write_table(
     path: &Path,
     header: &[String],
-    rows: &BTreeMap<usize, String>,
+    rows: &BTreeMap<usize, Finished>,
 ) -> Result<(), CliError> {
     write_atomic(path, |w| {
         writeln!(w, "{}", header.join(","))?;
         rows.values()
-            .try_for_each(|line| w.write_all(line.as_bytes()))
+            .try_for_each(|row| w.write_all(row.line.as_bytes()))
     })
 }
 
@@ -491,6 +583,8 @@ struct Summary<'a> {
     resumed: usize,
     failed: usize,
     failed_now: usize,
+    jackknifed: usize,
+    jackknifed_now: usize,
     wall_time_s: f64,
     threads: usize,
     runs_path: &'a Path,
@@ -510,6 +604,15 @@ fn summary(s: &Summary) -> String {
         (all, now) if all == now => format!("{all} (the error column of runs.csv says why)"),
         (all, now) => format!("{all} ({now} of them now; the error column of runs.csv says why)"),
     };
+    let jackknifed = match (s.jackknifed, s.jackknifed_now) {
+        (0, _) => "0".to_string(),
+        (all, now) if all == now => {
+            format!("{all} (each stopped early; jackknife_t in runs.csv says when)")
+        }
+        (all, now) => {
+            format!("{all} ({now} of them now; jackknife_t in runs.csv says when)")
+        }
+    };
     let throughput = if s.ran > 0 && s.wall_time_s > 0.0 {
         format!(
             "{} runs/s on {} thread{}",
@@ -527,6 +630,7 @@ fn summary(s: &Summary) -> String {
         ),
         ("runs", runs),
         ("failed", failed),
+        (JACKKNIFED, jackknifed),
         ("wall time", format!("{} s", number(s.wall_time_s))),
         ("throughput", throughput),
     ];

@@ -74,14 +74,15 @@ fn same_seed_gives_the_same_table_on_one_and_two_threads() {
     assert!(header.starts_with(
         "run,vehicle.trailer.caster.trail,vehicle.robot.hitch_offset,t_reached,rms_tracking_error,"
     ));
-    assert!(header.ends_with(",jackknife_t,ticks,error"));
+    assert!(header.ends_with(",jackknife_t,ticks,error,jackknifed"));
     assert_eq!(run_column(&table), (0..6).collect::<Vec<_>>());
-    // Grid first axis slowest: runs 0–2 at hitch offset 0.4, 3–5 at 0.6; every run succeeded.
+    // Grid first axis slowest: runs 0–2 at hitch offset 0.4, 3–5 at 0.6; every run succeeded
+    // (empty error) and none jackknifed.
     for line in table.lines().skip(1) {
         let cells: Vec<&str> = line.split(',').collect();
         let run: usize = cells[0].parse().unwrap();
         assert_eq!(cells[2], if run < 3 { "0.4" } else { "0.6" });
-        assert_eq!(cells.last(), Some(&""), "{line}");
+        assert_eq!(cells[cells.len() - 2..], ["", "false"], "{line}");
     }
 
     let description: serde_json::Value =
@@ -227,6 +228,9 @@ fn a_failed_run_is_a_row_with_its_error_and_a_jackknife_is_not_a_failure() {
     let table = read(out.join("runs.csv"));
     let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
     let jackknife = header.iter().position(|c| *c == "jackknife_t").unwrap();
+    let error = header.iter().position(|c| *c == "error").unwrap();
+    assert_eq!(error, header.len() - 2, "{header:?}");
+    assert_eq!(header.last(), Some(&"jackknifed"));
     let rows: Vec<Vec<&str>> = table
         .lines()
         .skip(1)
@@ -235,21 +239,21 @@ fn a_failed_run_is_a_row_with_its_error_and_a_jackknife_is_not_a_failure() {
     assert_eq!(rows.len(), 4);
     // Run 0: fine. Run 1: a jackknife, with its time and no error.
     assert_eq!(rows[0][jackknife], "");
-    assert_eq!(rows[0].last(), Some(&""));
+    assert_eq!(rows[0][error], "");
+    assert_eq!(rows[0].last(), Some(&"false"));
     let t: f64 = rows[1][jackknife].parse().unwrap();
     assert!(t > 0.0 && t < 0.5, "jackknife at {t}");
-    assert_eq!(rows[1].last(), Some(&""));
-    // Runs 2 and 3: the error, every metric empty.
+    assert_eq!(rows[1][error], "");
+    assert_eq!(rows[1].last(), Some(&"true"));
+    // Runs 2 and 3: the error, every metric empty, not jackknifed.
     for row in &rows[2..] {
         assert_eq!(row[1], "-5");
+        assert!(row[3..error].iter().all(|c| c.is_empty()), "{row:?}");
         assert!(
-            row[3..row.len() - 1].iter().all(|c| c.is_empty()),
+            row[error].contains("vehicle.robot.body_mass = -5"),
             "{row:?}"
         );
-        assert!(
-            row.last().unwrap().contains("vehicle.robot.body_mass = -5"),
-            "{row:?}"
-        );
+        assert_eq!(row.last(), Some(&"false"));
     }
 }
 
@@ -311,7 +315,11 @@ fn a_relative_base_is_read_next_to_the_sweep_file_and_its_files_next_to_it() {
         .map(|l| l.split(',').nth(1).unwrap())
         .collect();
     assert_eq!(values, ["0.5", "0.75", "1"]);
-    assert!(table.lines().skip(1).all(|l| l.ends_with(',')), "{table}");
+    // Every run succeeded (empty error) and none jackknifed.
+    assert!(
+        table.lines().skip(1).all(|l| l.ends_with(",,false")),
+        "{table}"
+    );
     let description: serde_json::Value =
         serde_json::from_str(&read(out.join("sweep.json"))).unwrap();
     assert_eq!(description["base"], "curve");
@@ -390,5 +398,215 @@ fn the_complete_example_of_the_sweep_doc_runs_and_gives_the_header_shown() {
     assert_eq!(table.lines().next(), Some(header.trim_end()));
     let runs = if cfg!(debug_assertions) { 4 } else { 40 };
     assert_eq!(run_column(&table), (0..runs).collect::<Vec<_>>());
-    assert!(table.lines().skip(1).all(|l| l.ends_with(',')), "{table}");
+    assert!(
+        table.lines().skip(1).all(|l| l.ends_with(",,false")),
+        "{table}"
+    );
+}
+
+/// 4 runs: body mass 50 or −5 × jackknife angle 1.5 or 0.01 rad. Run 0 is fine, run 1 folds at
+/// once, runs 2 and 3 fail (negative mass).
+fn jackknife_and_failures() -> String {
+    format!(
+        "{}[[vary]]\nkey = \"vehicle.robot.body_mass\"\nvalues = [50.0, -5.0]\n\
+         [[vary]]\nkey = \"stop.jackknife_angle\"\nvalues = [1.5, 0.01]\n",
+        inline_base(0.5)
+    )
+}
+
+/// The value printed after `label` in the summary of a sweep (up to the first space).
+fn summary_value<'a>(printed: &'a str, label: &str) -> Option<&'a str> {
+    printed.lines().find_map(|line| {
+        let mut words = line.split_whitespace();
+        (words.next() == Some(label))
+            .then(|| words.next())
+            .flatten()
+    })
+}
+
+/// The cells of `column` of a runs.csv whose cells hold no comma.
+fn column<'a>(table: &'a str, column: &str) -> Vec<&'a str> {
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = header.iter().position(|c| *c == column).unwrap();
+    lines.map(|l| l.split(',').nth(at).unwrap()).collect()
+}
+
+#[test]
+fn jackknifed_runs_are_counted_in_the_summary_sweep_json_and_their_column() {
+    let dir = temp_dir("sweep", "jackknifed");
+    let file = dir.join("study.toml");
+    std::fs::write(&file, jackknife_and_failures()).unwrap();
+    let out = dir.join("out");
+    let output = sweep(&file, &out, &[]);
+    assert_success(&output);
+    let printed = stdout(&output);
+    assert_eq!(summary_value(&printed, "failed"), Some("2"), "{printed}");
+    assert_eq!(
+        summary_value(&printed, "jackknifed"),
+        Some("1"),
+        "{printed}"
+    );
+
+    let description: serde_json::Value =
+        serde_json::from_str(&read(out.join("sweep.json"))).unwrap();
+    assert_eq!(description["failed"], 2, "{description}");
+    assert_eq!(description["jackknifed"], 1, "{description}");
+    assert_eq!(description["runs"], 4);
+
+    let table = read(out.join("runs.csv"));
+    assert!(
+        table.lines().next().unwrap().ends_with(",error,jackknifed"),
+        "{table}"
+    );
+    assert_eq!(
+        column(&table, "jackknifed"),
+        ["false", "true", "false", "false"]
+    );
+}
+
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "60 runs of the sharp-turn experiment: run with --release"
+)]
+fn the_hitch_geometry_study_counts_its_18_jackknifed_runs() {
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies/hitch-geometry.toml");
+    let dir = temp_dir("sweep", "hitch-geometry");
+    let out = dir.join("out");
+    let output = sweep(&study, &out, &[]);
+    assert_success(&output);
+    let printed = stdout(&output);
+    assert_eq!(summary_value(&printed, "failed"), Some("0"), "{printed}");
+    assert_eq!(
+        summary_value(&printed, "jackknifed"),
+        Some("18"),
+        "{printed}"
+    );
+    let description: serde_json::Value =
+        serde_json::from_str(&read(out.join("sweep.json"))).unwrap();
+    assert_eq!(description["jackknifed"], 18, "{description}");
+    assert_eq!(description["failed"], 0, "{description}");
+
+    // A run is marked jackknifed exactly when it has a jackknife time.
+    let table = read(out.join("runs.csv"));
+    let flags = column(&table, "jackknifed");
+    let times = column(&table, "jackknife_t");
+    assert_eq!(flags.len(), 60);
+    assert_eq!(flags.iter().filter(|f| **f == "true").count(), 18);
+    for (flag, t) in flags.iter().zip(&times) {
+        assert_eq!(
+            *flag == "true",
+            !t.is_empty(),
+            "jackknifed = {flag}, jackknife_t = {t}"
+        );
+        assert!(["true", "false"].contains(flag), "{flag}");
+    }
+}
+
+#[test]
+fn a_resumed_sweep_counts_the_jackknifed_runs_it_kept() {
+    let dir = temp_dir("sweep", "jackknifed-resume");
+    let file = dir.join("study.toml");
+    std::fs::write(&file, jackknife_and_failures()).unwrap();
+    let whole = dir.join("whole");
+    assert_success(&sweep(&file, &whole, &[]));
+    let expected = read(whole.join("runs.csv"));
+
+    // Keep runs 1 (the jackknife) and 2 (a failure); runs 0 and 3 are run again.
+    let out = dir.join("out");
+    assert_success(&sweep(&file, &out, &[]));
+    let lines: Vec<&str> = expected.lines().collect();
+    std::fs::write(
+        out.join("runs.csv"),
+        format!("{}\n{}\n{}\n", lines[0], lines[2], lines[3]),
+    )
+    .unwrap();
+    let output = sweep(&file, &out, &["--resume"]);
+    assert_success(&output);
+    let printed = stdout(&output);
+    assert!(printed.contains("(2 run now, 2 resumed)"), "{printed}");
+    assert_eq!(summary_value(&printed, "failed"), Some("2"), "{printed}");
+    assert_eq!(
+        summary_value(&printed, "jackknifed"),
+        Some("1"),
+        "{printed}"
+    );
+    assert_eq!(read(out.join("runs.csv")), expected);
+    let description: serde_json::Value =
+        serde_json::from_str(&read(out.join("sweep.json"))).unwrap();
+    assert_eq!(description["jackknifed"], 1, "{description}");
+    assert_eq!(description["failed"], 2, "{description}");
+}
+
+#[test]
+fn a_runs_csv_written_before_the_jackknifed_column_resumes_with_the_column_filled() {
+    let dir = temp_dir("sweep", "old-header");
+    let file = dir.join("study.toml");
+    std::fs::write(&file, jackknife_and_failures()).unwrap();
+    let whole = dir.join("whole");
+    assert_success(&sweep(&file, &whole, &[]));
+    let expected = read(whole.join("runs.csv"));
+
+    // The folder as ttmr wrote it before the column existed: runs.csv without its last column,
+    // sweep.json without the counts, runs 1 (the jackknife) and 2 (a failure) finished.
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let old: Vec<String> = expected
+        .lines()
+        .map(|l| l[..l.rfind(',').unwrap()].to_string())
+        .collect();
+    assert!(old[0].ends_with(",jackknife_t,ticks,error"), "{}", old[0]);
+    std::fs::write(
+        out.join("runs.csv"),
+        format!("{}\n{}\n{}\n", old[0], old[2], old[3]),
+    )
+    .unwrap();
+    let mut description: serde_json::Value =
+        serde_json::from_str(&read(whole.join("sweep.json"))).unwrap();
+    let fields = description.as_object_mut().unwrap();
+    fields.remove("failed");
+    fields.remove("jackknifed");
+    std::fs::write(out.join("sweep.json"), description.to_string()).unwrap();
+
+    let output = sweep(&file, &out, &["--resume"]);
+    assert_success(&output);
+    let note = stderr(&output);
+    assert!(
+        note.contains("note: ")
+            && note.contains("no jackknifed column")
+            && note.contains("jackknife_t"),
+        "{note}"
+    );
+    let printed = stdout(&output);
+    assert!(printed.contains("(2 run now, 2 resumed)"), "{printed}");
+    assert_eq!(
+        summary_value(&printed, "jackknifed"),
+        Some("1"),
+        "{printed}"
+    );
+    // Byte for byte the table of an uninterrupted sweep.
+    assert_eq!(read(out.join("runs.csv")), expected);
+}
+
+#[test]
+fn a_jackknifed_cell_that_is_not_true_or_false_is_refused_on_resume() {
+    let dir = temp_dir("sweep", "bad-flag");
+    let file = dir.join("study.toml");
+    std::fs::write(&file, jackknife_and_failures()).unwrap();
+    let out = dir.join("out");
+    assert_success(&sweep(&file, &out, &[]));
+    let table = read(out.join("runs.csv"));
+    let edited = table.replacen(",true\n", ",yes\n", 1);
+    assert_ne!(edited, table);
+    std::fs::write(out.join("runs.csv"), &edited).unwrap();
+    let output = sweep(&file, &out, &["--resume"]);
+    assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+    let message = stderr(&output);
+    assert!(
+        message.contains("cannot resume from")
+            && message.contains("line 3: run 1 has jackknifed = yes, not true or false"),
+        "{message}"
+    );
+    assert_eq!(read(out.join("runs.csv")), edited, "runs.csv was touched");
 }
