@@ -21,6 +21,7 @@ __all__ = [
     "_result_from_state",
     "Sweep",
     "_sweep_from_toml",
+    "trailer_column",
 ]
 
 __version__: str
