@@ -208,7 +208,7 @@ def _scenario_from_state(state: str) -> Scenario:
 def _result_from_state(scenario: str, columns: list[str], data: bytes, summary: str) -> Result:
     """Rebuilds a pickled result."""
 
-_Row = tuple[int, list[float | int | str | bool], list[float], str]
+_Row = tuple[int, list[float | int | str | bool], list[float], str, bool]
 
 @final
 class Sweep:
@@ -229,8 +229,8 @@ class Sweep:
     def scenario(self, run: int) -> Scenario: ...
     def run_rows(self, runs: list[int] | None = None, threads: int | None = None) -> list[_Row]:
         """Runs the given runs (default: all) in parallel, GIL released; one row ``(run,
-        parameters, metrics, error)`` per run, sorted by run. Ctrl-C stops every run within
-        milliseconds (KeyboardInterrupt)."""
+        parameters, metrics, error, jackknifed)`` per run, sorted by run. Ctrl-C stops every run
+        within milliseconds (KeyboardInterrupt)."""
     def __reduce__(self) -> tuple[Any, tuple[str]]: ...
 
 def _sweep_from_toml(text: str) -> Sweep: ...

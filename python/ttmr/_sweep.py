@@ -2,7 +2,7 @@
 
 ``ttmr.sweep(sweep)`` runs every run of a sweep in parallel in Rust (GIL released) and returns
 the table the CLI writes as ``runs.csv``: one row per run — ``run``, each varied key, each metric,
-``error`` — sorted by ``run``. :func:`ttmr.dask.sweep` returns the same table from a Dask cluster.
+``error``, ``jackknifed`` — sorted by ``run``. :func:`ttmr.dask.sweep` returns the same table from a Dask cluster.
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ def as_sweep(sweep: SweepLike) -> Sweep:
 
 
 def table(sweep: Sweep, rows: list[Any]) -> Any:
-    """The runs table from rows ``(run, parameters, metrics, error)``: a pandas DataFrame when
-    pandas is installed, else a dict of NumPy arrays; sorted by run."""
+    """The runs table from rows ``(run, parameters, metrics, error, jackknifed)``: a pandas
+    DataFrame when pandas is installed, else a dict of NumPy arrays; sorted by run. ``jackknifed``
+    is a bool column, last as in ``runs.csv``."""
     rows = sorted(rows, key=lambda row: row[0])
     columns: dict[str, Any] = {"run": np.array([row[0] for row in rows], dtype=np.int64)}
     for k, key in enumerate(sweep.keys):
@@ -38,6 +39,7 @@ def table(sweep: Sweep, rows: list[Any]) -> Any:
     for m, metric in enumerate(sweep.metrics):
         columns[metric] = np.array([row[2][m] for row in rows], dtype=np.float64)
     columns["error"] = np.array([row[3] for row in rows], dtype=object)
+    columns["jackknifed"] = np.array([row[4] for row in rows], dtype=np.bool_)
     try:
         import pandas  # type: ignore[import-untyped,unused-ignore]
     except ImportError:

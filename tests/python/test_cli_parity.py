@@ -109,3 +109,44 @@ def test_scenario_error_message_is_the_clis(cli: Path, paper_circle_text: str, t
     with pytest.raises(ttmr.ScenarioError) as caught:
         ttmr.Scenario.from_file(bad)
     assert f"error: {caught.value}" in done.stderr
+
+
+JACKKNIFE_SWEEP = """
+seed = 3
+[scenario.vehicle]
+preset = "paper-fixed-casters"
+[scenario.reference]
+type = "circle"
+radius = 5.0
+speed = 0.5
+[scenario.stop]
+t_end = 0.5
+[[vary]]
+key = "stop.jackknife_angle"
+values = [1.5, 0.01]
+[[vary]]
+key = "vehicle.robot.body_mass"
+values = [50.0, -5.0]
+"""
+
+
+def test_sweep_table_is_the_cli_runs_csv_with_its_jackknifed_column(cli: Path, tmp_path: Path) -> None:
+    pandas = pytest.importorskip("pandas")
+    study = tmp_path / "study.toml"
+    study.write_text(JACKKNIFE_SWEEP)
+    done = subprocess.run(
+        [cli, "sweep", study, "--out", tmp_path / "out"], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    written = pandas.read_csv(tmp_path / "out" / "runs.csv", float_precision="round_trip")
+    written["error"] = written["error"].fillna("")
+    table = ttmr.sweep(ttmr.Sweep.from_file(study))
+    assert list(table.columns) == list(written.columns)
+    assert list(table.columns)[-1] == "jackknifed"
+    assert written["jackknifed"].dtype == table["jackknifed"].dtype == np.bool_
+    for column in table.columns:
+        if table[column].dtype == object:
+            assert list(table[column]) == list(written[column]), column
+        else:
+            np.testing.assert_array_equal(table[column], written[column], err_msg=column)
+    assert list(table["jackknifed"]) == [False, False, True, False]

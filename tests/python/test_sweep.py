@@ -48,7 +48,7 @@ def test_sweep_table_has_runs_keys_metrics_and_errors() -> None:
     s = ttmr.Sweep.from_toml(SWEEP)
     assert len(s) == 6
     df = ttmr.sweep(s, threads=2)
-    assert list(df.columns) == ["run", *s.keys, *s.metrics, "error"]
+    assert list(df.columns) == ["run", *s.keys, *s.metrics, "error", "jackknifed"]
     assert list(df["run"]) == list(range(6))
     good, bad = df[df["error"] == ""], df[df["error"] != ""]
     assert len(good) == 3 and len(bad) == 3
@@ -57,6 +57,27 @@ def test_sweep_table_has_runs_keys_metrics_and_errors() -> None:
     assert np.isnan(bad["rms_tracking_error"]).all()
     trails = df["vehicle.trailer.caster.trail"]
     assert ((trails >= 0.02) & (trails <= 0.06)).all()
+
+
+def test_jackknifed_column_says_which_runs_jackknifed() -> None:
+    # 4 runs: jackknife angle 1.5 or 0.01 rad x body mass 50 or -5. Run 2 folds at once; runs 1
+    # and 3 fail (a failed run did not reach a jackknife).
+    base = SWEEP[: SWEEP.index("[[vary]]")].replace("samples = 3", "samples = 1")
+    s = ttmr.Sweep.from_toml(
+        base
+        + '[[vary]]\nkey = "stop.jackknife_angle"\nvalues = [1.5, 0.01]\n'
+        + '[[vary]]\nkey = "vehicle.robot.body_mass"\nvalues = [50.0, -5.0]\n'
+    )
+    assert s.keys == ["stop.jackknife_angle", "vehicle.robot.body_mass"]
+    df = ttmr.sweep(s, threads=2)
+    assert list(df.columns)[-2:] == ["error", "jackknifed"]
+    assert df["jackknifed"].dtype == np.bool_
+    assert list(df["jackknifed"]) == [False, False, True, False]
+    assert list(df["error"] != "") == [False, True, False, True]
+    # jackknifed exactly where jackknife_t is set.
+    assert list(df["jackknifed"]) == list(np.isfinite(df["jackknife_t"]))
+    rows = s.run_rows([2])
+    assert rows[0][0] == 2 and rows[0][4] is True
 
 
 def test_same_table_with_one_and_two_threads() -> None:

@@ -43,6 +43,7 @@ fn row_to_py<'py>(py: Python<'py>, row: &RunRow) -> PyResult<Bound<'py, PyTuple>
                 .unwrap_or_default()
                 .into_pyobject(py)?
                 .into_any(),
+            row.jackknifed().into_pyobject(py)?.to_owned().into_any(),
         ],
     )
 }
@@ -104,8 +105,9 @@ impl PySweep {
     }
 
     /// Runs the given runs (default: all) on `threads` threads with the GIL released and
-    /// returns one tuple `(run, parameters, metrics, error)` per run, sorted by run; a failed
-    /// run has NaN metrics and its error message. Ctrl-C stops every run within milliseconds
+    /// returns one tuple `(run, parameters, metrics, error, jackknifed)` per run, sorted by run;
+    /// a failed run has NaN metrics, its error message and `jackknifed` False (a jackknife ends a
+    /// run: a failed run did not reach one). Ctrl-C stops every run within milliseconds
     /// (KeyboardInterrupt).
     #[pyo3(signature = (runs=None, threads=None))]
     fn run_rows<'py>(
