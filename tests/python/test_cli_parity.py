@@ -138,15 +138,54 @@ def test_sweep_table_is_the_cli_runs_csv_with_its_jackknifed_column(cli: Path, t
         [cli, "sweep", study, "--out", tmp_path / "out"], capture_output=True, text=True
     )
     assert done.returncode == 0, done.stderr
-    written = pandas.read_csv(tmp_path / "out" / "runs.csv", float_precision="round_trip")
-    written["error"] = written["error"].fillna("")
+    runs_csv = tmp_path / "out" / "runs.csv"
     table = ttmr.sweep(ttmr.Sweep.from_file(study))
-    assert list(table.columns) == list(written.columns)
-    assert list(table.columns)[-1] == "jackknifed"
-    assert written["jackknifed"].dtype == table["jackknifed"].dtype == np.bool_
-    for column in table.columns:
-        if table[column].dtype == object:
-            assert list(table[column]) == list(written[column]), column
+    # pandas reads the CLI's column as the bool column the Python table has.
+    assert pandas.read_csv(runs_csv)["jackknifed"].dtype == table["jackknifed"].dtype == np.bool_
+    # Cell for cell (numbers exactly: both are Rust's shortest round-trip form).
+    with runs_csv.open(newline="") as f:
+        header, *body = list(csv.reader(f))
+    assert list(table.columns) == header
+    assert header[-2:] == ["error", "jackknifed"]
+    for i, column in enumerate(header):
+        cells = [row[i] for row in body]
+        if column == "error":
+            assert list(table[column]) == cells
+        elif column == "jackknifed":
+            assert all(cell in ("true", "false") for cell in cells), cells
+            assert list(table[column]) == [cell == "true" for cell in cells]
         else:
-            np.testing.assert_array_equal(table[column], written[column], err_msg=column)
+            written = np.array([float(cell) if cell else math.nan for cell in cells])
+            np.testing.assert_array_equal(np.asarray(table[column], dtype=float), written, err_msg=column)
     assert list(table["jackknifed"]) == [False, False, True, False]
+
+
+def _sparse(path: Path, size: int) -> Path:
+    with path.open("wb") as f:
+        f.truncate(size)
+    return path
+
+
+@pytest.mark.parametrize(
+    "case", ["big", "dev-zero", "big-csv", "endless-csv", "endless-base", "big-base", "utf8"]
+)
+def test_bounded_reads_raise_the_cli_message(cli: Path, tmp_path: Path, case: str) -> None:
+    """A file over its size limit (or not UTF-8) gives the CLI's message, word for word."""
+    _sparse(tmp_path / "big.toml", (16 << 20) + 1)
+    _sparse(tmp_path / "big.csv", (64 << 20) + 1)
+    (tmp_path / "big-csv.toml").write_text('[reference]\ntype = "csv"\nfile = "big.csv"\n')
+    (tmp_path / "endless-csv.toml").write_text('[reference]\ntype = "csv"\nfile = "/dev/zero"\n')
+    (tmp_path / "endless-base.toml").write_text('base = "/dev/zero"\n')
+    (tmp_path / "big-base.toml").write_text('base = "big.toml"\n')
+    (tmp_path / "utf8.toml").write_bytes(b'a = 1\nb = "\xc3\xa9\xff"\n')
+    path = {"dev-zero": Path("/dev/zero")}.get(case, tmp_path / f"{case}.toml")
+    command, read = {
+        "endless-base": ("sweep", ttmr.Sweep.from_file),
+        "big-base": ("sweep", ttmr.Sweep.from_file),
+    }.get(case, ("check", ttmr.Scenario.from_file))
+    done = subprocess.run([cli, command, path], capture_output=True, text=True)
+    assert done.returncode == 2, done.stderr
+    cli_message = done.stderr.splitlines()[0].removeprefix("error: ")
+    with pytest.raises(ttmr.ScenarioError) as caught:
+        read(path)
+    assert str(caught.value) == cli_message

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,108 @@ def test_missing_file_names_the_path(tmp_path: Path):
     with pytest.raises(ttmr.ScenarioError) as caught:
         ttmr.Scenario.from_file(missing)
     assert str(caught.value).startswith(f"cannot read {missing}: ")
+
+
+MAX_TOML = 16 << 20  # ttmr_core::input::MAX_TOML_BYTES
+MAX_CSV = 64 << 20  # ttmr_core::input::MAX_CSV_BYTES
+TOO_LARGE_TOML = "more than the 16 MiB (16777216 bytes) a scenario or sweep file may have"
+ENDLESS_TOML = (
+    "/dev/zero is more than 16 MiB (16777216 bytes), the most a scenario or sweep file may have "
+    "(reading stopped after 16777217 bytes)"
+)
+ENDLESS_CSV = (
+    "cannot be read: is more than 64 MiB (67108864 bytes), the most a file a scenario refers to "
+    "(reference CSV, sweep base) may have (reading stopped after 67108865 bytes)"
+)
+
+
+def sparse(path: Path, size: int) -> Path:
+    """A file of ``size`` zero bytes that takes no disk space."""
+    with path.open("wb") as f:
+        f.truncate(size)
+    return path
+
+
+def raises_quickly(call) -> str:
+    """The message of the ScenarioError that ``call`` raises within a few seconds."""
+    start = time.monotonic()
+    with pytest.raises(ttmr.ScenarioError) as caught:
+        call()
+    assert time.monotonic() - start < 5.0
+    return str(caught.value)
+
+
+@pytest.mark.parametrize("read", [ttmr.Scenario.from_file, ttmr.Sweep.from_file], ids=["scenario", "sweep"])
+def test_a_file_just_over_16_mib_is_refused_by_its_size(tmp_path: Path, read):
+    big = sparse(tmp_path / "big.toml", MAX_TOML + 1)
+    message = raises_quickly(lambda: read(big))
+    assert message == f"{big} is 16.0 MiB (16777217 bytes), {TOO_LARGE_TOML}"
+
+
+@pytest.mark.parametrize("read", [ttmr.Scenario.from_file, ttmr.Sweep.from_file], ids=["scenario", "sweep"])
+def test_a_file_of_16_mib_is_read(tmp_path: Path, read):
+    # At the limit the file is read (and then fails as TOML: NUL bytes are not a key).
+    path = sparse(tmp_path / "limit.toml", MAX_TOML)
+    message = raises_quickly(lambda: read(path))
+    assert message.startswith(f"{path}:1:16777217: key with no value"), message
+
+
+@pytest.mark.parametrize("read", [ttmr.Scenario.from_file, ttmr.Sweep.from_file], ids=["scenario", "sweep"])
+def test_dev_zero_is_refused_after_reading_one_byte_past_the_limit(read):
+    assert raises_quickly(lambda: read("/dev/zero")) == ENDLESS_TOML
+
+
+def test_a_csv_reference_over_64_mib_is_refused(tmp_path: Path):
+    sparse(tmp_path / "big.csv", MAX_CSV + 1)
+    path = tmp_path / "csv.toml"
+    path.write_text('[reference]\ntype = "csv"\nfile = "big.csv"\n')
+    message = raises_quickly(lambda: ttmr.Scenario.from_file(path))
+    assert message == (
+        f'{path}:3:1: reference.file = "big.csv": cannot be read: is 64.0 MiB (67108865 bytes), '
+        "more than the 64 MiB (67108864 bytes) a file a scenario refers to (reference CSV, sweep "
+        "base) may have"
+    )
+
+
+def test_an_endless_csv_reference_is_refused(tmp_path: Path):
+    path = tmp_path / "endless-csv.toml"
+    path.write_text('[reference]\ntype = "csv"\nfile = "/dev/zero"\n')
+    message = raises_quickly(lambda: ttmr.Scenario.from_file(path))
+    assert message == f'{path}:3:1: reference.file = "/dev/zero": {ENDLESS_CSV}'
+    text = path.read_text()
+    message = raises_quickly(lambda: ttmr.Scenario.from_toml(text))
+    assert message == f'<string>:3:1: reference.file = "/dev/zero": {ENDLESS_CSV}'
+
+
+def test_an_endless_sweep_base_is_refused(tmp_path: Path):
+    study = tmp_path / "study.toml"
+    study.write_text('base = "/dev/zero"\n')
+    message = raises_quickly(lambda: ttmr.Sweep.from_file(study))
+    assert message == f'{study}:1:1: base = "/dev/zero": {ENDLESS_CSV}'
+    message = raises_quickly(lambda: ttmr.Sweep.from_toml(study.read_text()))
+    assert message == f'<string>:1:1: base = "/dev/zero": {ENDLESS_CSV}'
+
+
+def test_a_sweep_base_over_16_mib_is_refused(tmp_path: Path):
+    sparse(tmp_path / "base.toml", MAX_TOML + 1)
+    study = tmp_path / "study.toml"
+    study.write_text('base = "base.toml"\n')
+    message = raises_quickly(lambda: ttmr.Sweep.from_file(study))
+    assert message == (
+        f'{study}:1:1: base = "base.toml": is 16.0 MiB (16777217 bytes), more than the 16 MiB '
+        "(16777216 bytes) a scenario file may have"
+    )
+
+
+def test_an_invalid_utf8_byte_is_located(tmp_path: Path):
+    path = tmp_path / "x.toml"
+    path.write_bytes(b'a = 1\nb = "\xc3\xa9\xff"\n')
+    for read in (ttmr.Scenario.from_file, ttmr.Sweep.from_file):
+        with pytest.raises(ttmr.ScenarioError) as caught:
+            read(path)
+        assert str(caught.value) == (
+            f"{path}:2:7: invalid UTF-8 (byte 0xff at byte offset 13); the file must be UTF-8 text"
+        )
 
 
 def test_errors_in_a_file_are_located_in_the_file(tmp_path: Path, paper_circle_text):

@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 
 mod convert;
 mod error;
+mod input;
 mod interrupt;
 mod model;
 mod record;

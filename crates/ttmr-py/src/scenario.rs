@@ -51,9 +51,10 @@ fn load(
     })
 }
 
-/// Reads files named in the scenario relative to `dir`.
+/// Reads files named in the scenario (a reference CSV, a sweep's base) relative to `dir`, with the
+/// CLI's limit on their size.
 pub(crate) fn loader_in(dir: PathBuf) -> impl Fn(&str) -> std::io::Result<String> {
-    move |path: &str| std::fs::read_to_string(dir.join(path))
+    move |path: &str| crate::input::read_referenced(&dir.join(path))
 }
 
 #[pymethods]
@@ -69,17 +70,12 @@ impl PyScenario {
 
     /// Reads a scenario file exactly like `ttmr run PATH`: errors are located as
     /// `PATH:line:column`, the name defaults to the file stem and a CSV reference is read
-    /// relative to the file's folder.
+    /// relative to the file's folder. The file may have at most 16 MiB, a CSV reference 64 MiB
+    /// (the CLI's limits and messages, docs/errors.md).
     #[staticmethod]
     fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|e| {
-            crate::error::to_py_err(
-                py,
-                // The CLI's words for an unreadable scenario file.
-                Error::scenario(format!("cannot read {source}: {e}")),
-            )
-        })?;
+        let text = core(py, || crate::input::read_toml(&path, &source))?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())

@@ -9,10 +9,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 use ttmr_core::sweep::{RunRow, Sweep, METRICS};
-use ttmr_core::Error;
 
 use crate::convert::toml_to_py;
-use crate::error::{core, guarded, to_py_err};
+use crate::error::{core, guarded};
 use crate::interrupt::interruptible;
 use crate::scenario::{loader_in, PyScenario};
 
@@ -52,11 +51,12 @@ fn row_to_py<'py>(py: Python<'py>, row: &RunRow) -> PyResult<Bound<'py, PyTuple>
 impl PySweep {
     /// Reads a sweep file; `base = "..."` is resolved relative to it. Errors are
     /// `ScenarioError`s located as `path:line:column`; an unknown key fails here, before any run.
+    /// The file may have at most 16 MiB, its base 16 MiB and a CSV reference 64 MiB (the CLI's
+    /// limits and messages, docs/errors.md).
     #[staticmethod]
     fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| to_py_err(py, Error::scenario(format!("cannot read {source}: {e}"))))?;
+        let text = core(py, || crate::input::read_toml(&path, &source))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let loader = loader_in(dir);
         core(py, || Sweep::from_toml_str(&text, &source, &loader)).map(|inner| PySweep { inner })
