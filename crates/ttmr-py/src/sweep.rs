@@ -43,6 +43,7 @@ fn row_to_py<'py>(py: Python<'py>, row: &RunRow) -> PyResult<Bound<'py, PyTuple>
                 .unwrap_or_default()
                 .into_pyobject(py)?
                 .into_any(),
+            row.jackknifed().into_pyobject(py)?.to_owned().into_any(),
         ],
     )
 }
@@ -51,11 +52,12 @@ fn row_to_py<'py>(py: Python<'py>, row: &RunRow) -> PyResult<Bound<'py, PyTuple>
 impl PySweep {
     /// Reads a sweep file; `base = "..."` is resolved relative to it. Errors are
     /// `ScenarioError`s located as `path:line:column`; an unknown key fails here, before any run.
+    /// The file may have at most 16 MiB, its base 16 MiB and a CSV reference 64 MiB (the CLI's
+    /// limits and messages, docs/errors.md).
     #[staticmethod]
     fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| to_py_err(py, Error::scenario(format!("cannot read {source}: {e}"))))?;
+        let text = core(py, || crate::input::read_toml(&path, &source))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let loader = loader_in(dir);
         core(py, || Sweep::from_toml_str(&text, &source, &loader)).map(|inner| PySweep { inner })
@@ -127,8 +129,9 @@ impl PySweep {
     }
 
     /// Runs the given runs (default: all) on `threads` threads with the GIL released and
-    /// returns one tuple `(run, parameters, metrics, error)` per run, sorted by run; a failed
-    /// run has NaN metrics and its error message. Ctrl-C stops every run within milliseconds
+    /// returns one tuple `(run, parameters, metrics, error, jackknifed)` per run, sorted by run;
+    /// a failed run has NaN metrics, its error message and `jackknifed` False (a jackknife ends a
+    /// run: a failed run did not reach one). Ctrl-C stops every run within milliseconds
     /// (KeyboardInterrupt).
     #[pyo3(signature = (runs=None, threads=None))]
     fn run_rows<'py>(
