@@ -5,6 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+echo "== module graph of ttmr-core (no cycle, no import through lib.rs)"
+python3 tools/arch/modules.py > /dev/null || python3 tools/arch/modules.py
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"

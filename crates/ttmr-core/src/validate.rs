@@ -13,15 +13,26 @@ pub const MAX_MAGNITUDE: f64 = 1e9;
 /// naming `field`, the value and `rule` (e.g. "must be > 0 m").
 pub fn check(field: &str, value: f64, rule: &str, ok: impl Fn(f64) -> bool) -> Result<f64> {
     if !(value.is_finite() && ok(value)) {
-        Err(Error::invalid(field, value, rule))
+        Err(Error::invalid(field, shown(value), rule))
     } else if value.abs() > MAX_MAGNITUDE {
         Err(Error::invalid(
             field,
-            value,
+            shown(value),
             format!("must be at most {MAX_MAGNITUDE:e} in magnitude (SI units)"),
         ))
     } else {
         Ok(value)
+    }
+}
+
+/// A number as an error message shows it: as written for everyday magnitudes (`-5`, `0.05`),
+/// in scientific notation beyond them (`1e308`, `1e-320`).
+pub fn shown(value: f64) -> String {
+    let magnitude = value.abs();
+    if magnitude != 0.0 && !(1e-6..1e9).contains(&magnitude) && value.is_finite() {
+        format!("{value:e}")
+    } else {
+        value.to_string()
     }
 }
 

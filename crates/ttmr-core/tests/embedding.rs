@@ -666,3 +666,58 @@ fn convex_hull_and_polygon_queries() {
     let area = ttmr_core::footprint::union_area(&[square(0.0, 0.0), diamond], None);
     assert!((area - expected).abs() < 1e-14, "{area} vs {expected}");
 }
+
+// ---------------------------------------------------------------------------------------
+// Closed-loop rollouts.
+
+#[test]
+fn tracking_rollout_equals_the_ticks_of_a_scenario_run() {
+    // The same tick in both: a Stepper tracking the scenario's reference reproduces the run's
+    // record (RK4, no [disturbance]) on each inner loop, up to rounding: a run's RK4 step is
+    // t_next − t, which differs from dt in the last bit at some ticks.
+    for inner in ["ideal", "pi", "computed-torque"] {
+        let text = format!(
+            "[vehicle]\npreset = \"paper-four-casters\"\n[control]\ntype = \"kanayama\"\n\
+             track = \"robot\"\ninner = \"{inner}\"\n[reference]\ntype = \"circle\"\n\
+             radius = 4.0\nspeed = 0.5\naccel = 0.25\n[initial]\nhitch_angle = 0.1\n\
+             [stop]\nt_end = 3.0\n[output]\nrate_hz = 1000.0\n"
+        );
+        let scenario: Scenario = toml::from_str(&text).unwrap();
+        let simulation = Simulation::new(&scenario).unwrap();
+        let record = simulation.run().unwrap();
+        let stepper = Stepper::from_scenario(&scenario).unwrap();
+        let reference = simulation.reference().unwrap();
+        let mut trajectory = Trajectory::new();
+        stepper
+            .track(
+                stepper.state(),
+                reference,
+                ttmr_core::kanayama::KanayamaGains::default(),
+                ttmr_core::control::Track::Robot,
+                3.0,
+                &mut trajectory,
+            )
+            .unwrap();
+        assert!(
+            record.summary.events.is_empty(),
+            "{inner}: {:?}",
+            record.summary.events
+        );
+        assert_eq!(trajectory.len(), record.len(), "{inner}");
+        let names = stepper.model().layout().names();
+        let mut worst: f64 = 0.0;
+        for (j, name) in names.iter().enumerate() {
+            let column = record.column(name).unwrap();
+            for (k, state) in trajectory.states().enumerate() {
+                worst = worst.max((state[j] - column[k]).abs() / column[k].abs().max(1.0));
+            }
+        }
+        assert!(worst < 1e-9, "{inner}: largest difference {worst:e}");
+        // And the controller really tracked: the robot ends on the circle.
+        let end = trajectory.last_state().unwrap();
+        assert!(
+            end[names.iter().position(|n| n == "v_q").unwrap()] > 0.4,
+            "{inner}"
+        );
+    }
+}
