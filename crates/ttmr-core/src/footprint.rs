@@ -73,13 +73,7 @@ impl Outlines {
 /// wrong length is an [`Error::StateLength`].
 pub fn outlines(vehicle: &Vehicle, state: &[f64]) -> Result<Outlines> {
     let layout = StateLayout::new(vehicle);
-    if state.len() != layout.len() {
-        return Err(Error::StateLength {
-            expected: layout.len(),
-            got: state.len(),
-            layout: layout.describe(),
-        });
-    }
+    layout.check_length(state.len())?;
     let poses = poses(vehicle, &layout, state);
     let q = &poses.robot;
     let mut result = Outlines {

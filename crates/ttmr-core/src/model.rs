@@ -671,15 +671,7 @@ impl Model {
 
     /// Checks a state's length against the layout.
     pub fn check_state_length(&self, len: usize) -> Result<()> {
-        if len == self.layout.len() {
-            Ok(())
-        } else {
-            Err(Error::StateLength {
-                expected: self.layout.len(),
-                got: len,
-                layout: self.layout.describe(),
-            })
-        }
+        self.layout.check_length(len)
     }
 
     /// Every term of eq (19) at `state` (a slice in the layout order) with torques `torque`.

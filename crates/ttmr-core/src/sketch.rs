@@ -4,7 +4,7 @@
 
 use nalgebra::Vector2;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::footprint::{robot_outline, trailer_outline, Corners};
 use crate::kinematics::poses;
 use crate::state::StateLayout;
@@ -58,16 +58,10 @@ fn wheel(centre: Vector2<f64>, heading: f64, radius: f64) -> Segment {
 
 impl Sketch {
     /// The sketch of `vehicle` at `state` (layout order, see [`crate::state`]); a state of the
-    /// wrong length is an [`Error::StateLength`].
+    /// wrong length is an [`Error::StateLength`](crate::error::Error::StateLength).
     pub fn at(vehicle: &Vehicle, state: &[f64]) -> Result<Sketch> {
         let layout = StateLayout::new(vehicle);
-        if state.len() != layout.len() {
-            return Err(Error::StateLength {
-                expected: layout.len(),
-                got: state.len(),
-                layout: layout.describe(),
-            });
-        }
+        layout.check_length(state.len())?;
         let pose = poses(vehicle, &layout, state);
         let q = &pose.robot;
         let robot = &vehicle.robot;

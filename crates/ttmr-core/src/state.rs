@@ -4,6 +4,7 @@
 
 use nalgebra::SVector;
 
+use crate::error::{Error, Result};
 use crate::vehicle::{Vehicle, MAX_TRAILERS};
 
 /// Capacity of the fixed-size state vector: enough for [`MAX_TRAILERS`] four-caster trailers with
@@ -127,6 +128,20 @@ impl StateLayout {
             }
         }
         names
+    }
+
+    /// `Ok` if a state of `len` components fits this layout, else [`Error::StateLength`] naming
+    /// the expected layout.
+    pub fn check_length(&self, len: usize) -> Result<()> {
+        if len == self.len() {
+            Ok(())
+        } else {
+            Err(Error::StateLength {
+                expected: self.len(),
+                got: len,
+                layout: self.describe(),
+            })
+        }
     }
 
     /// The layout as text for error messages: `[x_n, y_n, ...]`.
