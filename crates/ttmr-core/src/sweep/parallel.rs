@@ -1,0 +1,179 @@
+//! Sweeps and batches in parallel on a rayon pool, stoppable from outside (Ctrl-C): the one
+//! place every parallel front end gets its threads and its cancellation from.
+
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+
+use crate::error::{Error, Result};
+use crate::simulation::{Record, Simulation};
+
+use super::{RunRow, Sweep};
+
+impl Sweep {
+    /// Runs the given runs on `threads` threads (None: all cores), calling `on_row` as each
+    /// finishes (in completion order; sort by `run` for the table).
+    pub fn run_many(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        on_row: &(dyn Fn(RunRow) + Sync),
+    ) -> Result<()> {
+        self.run_many_until(runs, threads, &AtomicBool::new(false), on_row)
+    }
+
+    /// [`Sweep::run_many`] that stops early once `cancel` is set (checked before each run and
+    /// after every control tick of a run): the runs it stopped or never started get no row, and
+    /// it returns [`Error::Interrupted`] (with the furthest time a stopped run reached, 0 if none
+    /// had started). Rows of runs that finished are the ones `run_many` gives.
+    pub fn run_many_until(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        cancel: &AtomicBool,
+        on_row: &(dyn Fn(RunRow) + Sync),
+    ) -> Result<()> {
+        self.run_many_recorded_until(runs, threads, cancel, &|row, _| on_row(row))
+    }
+
+    /// [`Sweep::run_many`] that also hands `on_run` each run's trajectory (None when it failed).
+    pub fn run_many_recorded(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
+    ) -> Result<()> {
+        self.run_many_recorded_until(runs, threads, &AtomicBool::new(false), on_run)
+    }
+
+    /// [`Sweep::run_many_recorded`] that stops early once `cancel` is set, as
+    /// [`Sweep::run_many_until`] does.
+    pub fn run_many_recorded_until(
+        &self,
+        runs: &[usize],
+        threads: Option<usize>,
+        cancel: &AtomicBool,
+        on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
+    ) -> Result<()> {
+        use rayon::prelude::*;
+        let stopped = Stopped::default();
+        thread_pool(threads)?.install(|| {
+            runs.par_iter().for_each(|&run| {
+                if cancel.load(Ordering::Relaxed) {
+                    stopped.at(0.0);
+                    return;
+                }
+                let parameters = self.parameters(run);
+                let outcome = self
+                    .scenario(run)
+                    .and_then(|s| Simulation::new(&s))
+                    .and_then(|sim| sim.run_with_progress(&mut until(cancel)));
+                match outcome {
+                    Ok(record) => on_run(
+                        RunRow {
+                            run,
+                            parameters,
+                            summary: Some(record.summary.clone()),
+                            error: None,
+                        },
+                        Some(record),
+                    ),
+                    Err(Error::Interrupted { t }) => stopped.at(t),
+                    Err(e) => on_run(
+                        RunRow {
+                            run,
+                            parameters,
+                            summary: None,
+                            error: Some(e.to_string()),
+                        },
+                        None,
+                    ),
+                }
+            })
+        });
+        stopped.result()
+    }
+}
+
+/// A progress callback for [`Simulation::run_with_progress`] that stops the run once `cancel` is
+/// set.
+fn until(cancel: &AtomicBool) -> impl FnMut(f64) -> ControlFlow<()> + '_ {
+    move |_| {
+        if cancel.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+}
+
+/// Whether a cancelled batch stopped (or skipped) any run, and the furthest time one reached.
+#[derive(Default)]
+struct Stopped(Mutex<Option<f64>>);
+
+impl Stopped {
+    fn at(&self, t: f64) {
+        if let Ok(mut furthest) = self.0.lock() {
+            *furthest = Some(furthest.map_or(t, |f| f.max(t)));
+        }
+    }
+
+    fn result(self) -> Result<()> {
+        match self.0.into_inner() {
+            Ok(None) => Ok(()),
+            Ok(Some(t)) => Err(Error::Interrupted { t }),
+            // A poisoned lock means a run panicked while recording its stop: it was stopped.
+            Err(_) => Err(Error::Interrupted { t: 0.0 }),
+        }
+    }
+}
+
+/// Runs simulations in parallel on `threads` threads (None: all cores); results in input order,
+/// each identical to running it alone.
+pub fn run_batch(
+    simulations: &[Simulation],
+    threads: Option<usize>,
+) -> Result<Vec<Result<Record>>> {
+    run_batch_until(simulations, threads, &AtomicBool::new(false))
+}
+
+/// [`run_batch`] that stops early once `cancel` is set (checked before each run and after every
+/// control tick): then it returns [`Error::Interrupted`] (with the furthest time a stopped run
+/// reached, 0 if none had started) instead of the results.
+pub fn run_batch_until(
+    simulations: &[Simulation],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+) -> Result<Vec<Result<Record>>> {
+    use rayon::prelude::*;
+    let stopped = Stopped::default();
+    let results = thread_pool(threads)?.install(|| {
+        simulations
+            .par_iter()
+            .map(|s| {
+                if cancel.load(Ordering::Relaxed) {
+                    stopped.at(0.0);
+                    return Err(Error::Interrupted { t: 0.0 });
+                }
+                let result = s.run_with_progress(&mut until(cancel));
+                if let Err(Error::Interrupted { t }) = result {
+                    stopped.at(t);
+                }
+                result
+            })
+            .collect()
+    });
+    stopped.result().map(|()| results)
+}
+
+/// A rayon pool of `threads` threads (None: one per core, or RAYON_NUM_THREADS), the one place
+/// every parallel front end gets its threads from.
+pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        builder = builder.num_threads(n.max(1));
+    }
+    builder
+        .build()
+        .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))
+}
