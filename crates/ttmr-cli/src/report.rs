@@ -84,6 +84,17 @@ pub fn table(summary: &Summary) -> String {
             },
         ),
         (
+            "at torque limit",
+            match summary.torque_saturated_fraction {
+                Some([left, right]) => format!(
+                    "left {:.1} %, right {:.1} % of the time",
+                    100.0 * left,
+                    100.0 * right
+                ),
+                None => "n/a (kinematic)".into(),
+            },
+        ),
+        (
             "energy supplied",
             match summary.energy_supplied {
                 Some(energy) => format!("{} J", number(energy)),
