@@ -81,6 +81,8 @@ pub mod resolve;
 pub mod simulation;
 
 pub mod sweep;
+// Parameter identification from logged runs.
+pub mod fit;
 
 pub use error::{Error, Result};
 pub use model::{Dynamics, Jacobians, Model, Swivel, Terms};

@@ -30,7 +30,9 @@ mod single;
 pub use analysis::Terms;
 pub use derivatives::Jacobians;
 pub(crate) use derivatives::{input_seed, seeded, state_seed, with_dual_sizes, DualSizedCall};
-pub use parameters::{parameter_keys, parse_parameter, ParameterKey};
+pub use parameters::{
+    parameter_keys, parameter_value, parse_parameter, with_parameter_values, ParameterKey,
+};
 
 /// Which dynamics to integrate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -128,6 +128,63 @@ pub fn parse_parameter(vehicle: &Vehicle, key: &str) -> Result<ParameterKey> {
     })
 }
 
+/// The numeric table of the part of `vehicle` a key names (the robot or trailer i).
+fn part_table(vehicle: &Vehicle, key: &ParameterKey) -> Result<toml::Table> {
+    let value = match key.trailer {
+        None => toml::Table::try_from(&vehicle.robot),
+        Some(i) => toml::Table::try_from(&vehicle.trailers[i]),
+    };
+    value.map_err(|e| Error::scenario(format!("{}: cannot encode the vehicle: {e}", key.key)))
+}
+
+/// The value of the parameter `key` in `vehicle` (a key from [`parse_parameter`]).
+pub fn parameter_value(vehicle: &Vehicle, key: &ParameterKey) -> Result<f64> {
+    let mut table = &part_table(vehicle, key)?;
+    let parts: Vec<&str> = key.field.split('.').collect();
+    for part in &parts[..parts.len() - 1] {
+        table = table
+            .get(*part)
+            .and_then(|v| v.as_table())
+            .ok_or_else(|| Error::scenario(format!("{}: not a numeric field", key.key)))?;
+    }
+    table
+        .get(parts[parts.len() - 1])
+        .and_then(|v| v.as_float())
+        .ok_or_else(|| Error::scenario(format!("{}: not a numeric field", key.key)))
+}
+
+/// `vehicle` with each of `keys` (from [`parse_parameter`]) set to the value at the same place
+/// of `values`, checked as a vehicle of a scenario is ([`Vehicle::validate`]).
+pub fn with_parameter_values(
+    vehicle: &Vehicle,
+    keys: &[ParameterKey],
+    values: &[f64],
+) -> Result<Vehicle> {
+    let mut changed = vehicle.clone();
+    for (key, &value) in keys.iter().zip(values) {
+        let mut table = part_table(&changed, key)?;
+        let parts: Vec<&str> = key.field.split('.').collect();
+        let mut inner = &mut table;
+        for part in &parts[..parts.len() - 1] {
+            inner = inner
+                .get_mut(*part)
+                .and_then(|v| v.as_table_mut())
+                .ok_or_else(|| Error::scenario(format!("{}: not a numeric field", key.key)))?;
+        }
+        inner.insert(
+            parts[parts.len() - 1].to_string(),
+            toml::Value::Float(value),
+        );
+        let bad = |e: toml::de::Error| Error::invalid(&key.key, value, e.message().to_string());
+        match key.trailer {
+            None => changed.robot = table.try_into().map_err(bad)?,
+            Some(i) => changed.trailers[i] = table.try_into().map_err(bad)?,
+        }
+    }
+    changed.validate()?;
+    Ok(changed)
+}
+
 impl<P: Real> Model<P> {
     /// The same model (vehicle, dynamics, swivel switch) with its constants as dual numbers
     /// whose derivative k is ∂/∂`parameters[k]` (D ≥ the number of parameters): evaluating it

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use super::Simulation;
 use crate::error::{Error, Result};
 use crate::scenario::Method;
-use crate::stepper::{Sensitivities, Source, Stepper, StepperSettings};
+use crate::stepper::{Rolled, Sensitivities, Source, Stepper, StepperSettings};
 
 impl Simulation {
     /// ∂x(t)/∂p of this run at its record's sample times (t = 0, every `output.rate_hz`
@@ -43,12 +43,21 @@ impl Simulation {
         let stepper = Stepper::from_model(Arc::new(resolved.plant.clone()), settings)?;
         let steps = (t_end / dt).ceil() as usize;
         let every = resolved.record_every as usize;
+        let times = (0..=steps)
+            .filter(|&k| k % every == 0 || k == steps)
+            .map(|k| k as f64 * dt)
+            .collect();
+        let rolled = Rolled::Ticks {
+            source: Source::Own(resolved.reference.as_ref()),
+            steps,
+            every,
+            dt,
+        };
         stepper.sensitivities_with(
             &resolved.initial,
             resolved.controller.clone(),
-            Source::Own(resolved.reference.as_ref()),
-            steps,
-            every,
+            rolled,
+            times,
             keys,
         )
     }

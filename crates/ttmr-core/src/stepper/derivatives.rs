@@ -7,7 +7,8 @@
 use nalgebra::{DMatrix, SVector, Vector2};
 
 use super::{
-    check_commands, check_gains, full_state, input_problem, roll, Segment, Source, Stepper,
+    check_commands, check_gains, check_replay, full_state, input_problem, replay, roll, Segment,
+    Source, Stepper,
 };
 use crate::control::{Command, Controller, Track};
 use crate::error::{Error, Result};
@@ -109,6 +110,25 @@ enum Seed {
     Initial(usize),
 }
 
+/// How a rollout is driven: fixed ticks from a source, or a replay of held inputs.
+#[derive(Clone, Copy)]
+pub(crate) enum Rolled<'a> {
+    /// `steps` ticks of `dt` from `source`, sampled every `every` ticks and at the last.
+    Ticks {
+        source: Source<'a>,
+        steps: usize,
+        every: usize,
+        dt: f64,
+    },
+    /// `inputs[k]` held from `times[k]` to `times[k + 1]` in steps of at most `max_dt`, sampled
+    /// at every `times[k]` (see [`Stepper::replay`]).
+    Replay {
+        times: &'a [f64],
+        inputs: &'a [Input],
+        max_dt: f64,
+    },
+}
+
 /// One dual rollout for up to [`CHUNK`] keys.
 struct SensitivityRoll<'a> {
     model: &'a Model<Dual<CHUNK>>,
@@ -116,11 +136,7 @@ struct SensitivityRoll<'a> {
     state: &'a State,
     /// The initial-state component of each seed (None: a parameter).
     initial: [Option<usize>; CHUNK],
-    source: Source<'a>,
-    steps: usize,
-    /// Sample every this many ticks (and the last).
-    every: usize,
-    dt: f64,
+    rolled: Rolled<'a>,
     /// samples × n × CHUNK derivatives and samples × n values.
     out: &'a mut (Vec<[f64; CHUNK]>, Vec<f64>),
 }
@@ -144,23 +160,44 @@ impl SizedCall for SensitivityRoll<'_> {
             }
         };
         push(&y);
-        let (steps, every) = (self.steps, self.every);
-        let mut tick = 0;
         let mut controller = self.controller.lift::<Dual<CHUNK>>();
-        roll::<U, N, Dual<CHUNK>, Dual<CHUNK>>(
-            self.model,
-            &mut controller,
-            self.source,
-            steps,
-            self.dt,
-            y,
-            |_, y| {
-                tick += 1;
-                if tick % every == 0 || tick == steps {
-                    push(y)
-                }
-            },
-        )
+        match self.rolled {
+            Rolled::Ticks {
+                source,
+                steps,
+                every,
+                dt,
+            } => {
+                let mut tick = 0;
+                roll::<U, N, Dual<CHUNK>, Dual<CHUNK>>(
+                    self.model,
+                    &mut controller,
+                    source,
+                    steps,
+                    dt,
+                    y,
+                    |_, y| {
+                        tick += 1;
+                        if tick % every == 0 || tick == steps {
+                            push(y)
+                        }
+                    },
+                )
+            }
+            Rolled::Replay {
+                times,
+                inputs,
+                max_dt,
+            } => replay::<U, N, Dual<CHUNK>, Dual<CHUNK>>(
+                self.model,
+                &mut controller,
+                times,
+                inputs,
+                max_dt,
+                y,
+                |_, y| push(y),
+            ),
+        }
     }
 }
 
@@ -240,18 +277,50 @@ impl Stepper {
         if let Source::Tracking { gains, track, .. } = source {
             controller.command = Command::Kanayama { gains, track };
         }
-        self.sensitivities_with(&state, controller, source, steps, 1, keys)
+        let rolled = Rolled::Ticks {
+            source,
+            steps,
+            every: 1,
+            dt: self.dt,
+        };
+        let times = (0..=steps).map(|k| k as f64 * self.dt).collect();
+        self.sensitivities_with(&state, controller, rolled, times, keys)
     }
 
-    /// Sensitivities of `steps` ticks from `state` under `controller` driven by `source`,
-    /// sampled at t = 0, every `every` ticks and at the last tick.
+    /// Trajectory sensitivities of [`Stepper::replay`] (same arguments and samples: one at each
+    /// of `times`); keys as in [`Stepper::sensitivities`]. The derivatives a fit to a logged
+    /// run needs (docs/fit.md).
+    pub fn replay_sensitivities(
+        &self,
+        initial_state: &[f64],
+        times: &[f64],
+        inputs: &[Input],
+        keys: &[&str],
+    ) -> Result<Sensitivities> {
+        let state = full_state(&self.model, initial_state)?;
+        check_replay(&self.model, times, inputs)?;
+        let rolled = Rolled::Replay {
+            times,
+            inputs,
+            max_dt: self.dt,
+        };
+        self.sensitivities_with(
+            &state,
+            self.controller.clone(),
+            rolled,
+            times.to_vec(),
+            keys,
+        )
+    }
+
+    /// Sensitivities of the rollout `rolled` from `state` under `controller`, sampled at
+    /// `times` (the sample times that rollout produces, t = 0 first).
     pub(crate) fn sensitivities_with(
         &self,
         state: &State,
         controller: Controller,
-        source: Source<'_>,
-        steps: usize,
-        every: usize,
+        rolled: Rolled<'_>,
+        times: Vec<f64>,
         keys: &[&str],
     ) -> Result<Sensitivities> {
         let layout = self.model.layout();
@@ -274,9 +343,7 @@ impl Stepper {
             return Err(Error::invalid("keys", "[]", "name at least one parameter"));
         }
         let n = layout.len();
-        let sampled = |k: usize| k % every == 0 || k == steps;
-        let kept: Vec<usize> = (0..=steps).filter(|&k| sampled(k)).collect();
-        let (samples, p) = (kept.len(), keys.len());
+        let (samples, p) = (times.len(), keys.len());
         let mut values = vec![0.0; samples * n * p];
         let mut states = Vec::new();
         for (chunk, group) in seeds.chunks(CHUNK).enumerate() {
@@ -317,10 +384,7 @@ impl Stepper {
                     controller: controller.clone(),
                     state,
                     initial,
-                    source,
-                    steps,
-                    every,
-                    dt: self.dt,
+                    rolled,
                     out: &mut out,
                 },
             )?;
@@ -333,7 +397,7 @@ impl Stepper {
         }
         Ok(Sensitivities {
             keys: keys.iter().map(|k| k.to_string()).collect(),
-            times: kept.iter().map(|&k| k as f64 * self.dt).collect(),
+            times,
             dim: n,
             states,
             values,

@@ -34,6 +34,7 @@ use crate::vehicle::Vehicle;
 
 mod derivatives;
 
+pub(crate) use derivatives::Rolled;
 pub use derivatives::{Sensitivities, StepJacobians};
 
 /// Fixed step, inner loop and command saturation of a [`Stepper`].
@@ -294,6 +295,38 @@ impl Stepper {
         )
     }
 
+    /// Replays a log of held inputs from `initial_state`: `inputs[k]` holds from `times[k]` to
+    /// `times[k + 1]` (a zero-order hold, as a motor controller applies logged torques or wheel
+    /// speeds; `inputs.len() + 1 == times.len()`, times strictly increasing, any spacing), each
+    /// interval split into ⌈Δt/dt⌉ equal RK4 steps of at most [`StepperSettings::dt`]. The
+    /// trajectory gets one sample at each of `times` (the initial state at `times[0]`).
+    /// Steps, inner loop and errors as in [`Stepper::rollout`]; the stepper is not changed.
+    pub fn replay(
+        &self,
+        initial_state: &[f64],
+        times: &[f64],
+        inputs: &[Input],
+        trajectory: &mut Trajectory,
+    ) -> Result<()> {
+        let state = full_state(&self.model, initial_state)?;
+        check_replay(&self.model, times, inputs)?;
+        let dim = self.model.layout().len();
+        trajectory.start(dim, times.len());
+        trajectory.push_full(times[0], &state);
+        with_sizes(
+            self.model.layout(),
+            Replay {
+                model: &self.model,
+                controller: self.controller.clone(),
+                state,
+                times,
+                inputs,
+                max_dt: self.dt,
+                trajectory,
+            },
+        )
+    }
+
     /// ⌈horizon/dt⌉ steps.
     fn steps(&self, horizon: f64) -> Result<usize> {
         check("horizon", horizon, "must be > 0 s", |v| v > 0.0)?;
@@ -442,6 +475,69 @@ impl SizedCall for Roll<'_> {
     }
 }
 
+/// A replay at the layout's sizes.
+struct Replay<'a> {
+    model: &'a Model,
+    controller: Controller,
+    state: State,
+    times: &'a [f64],
+    inputs: &'a [Input],
+    max_dt: f64,
+    trajectory: &'a mut Trajectory,
+}
+
+impl SizedCall for Replay<'_> {
+    type Output = Result<()>;
+
+    fn call<const U: usize, const N: usize>(self) -> Result<()> {
+        let Replay {
+            model,
+            mut controller,
+            state,
+            times,
+            inputs,
+            max_dt,
+            trajectory,
+        } = self;
+        let dim = model.layout().len();
+        let y = SVector::<f64, N>::from_fn(|i, _| state[i]);
+        replay::<U, N, f64, f64>(model, &mut controller, times, inputs, max_dt, y, |t, y| {
+            trajectory.push_slice(t, &y.as_slice()[..dim])
+        })
+    }
+}
+
+/// The ticks of a replay (see [`Stepper::replay`]) in any scalar, `sample`d at each of
+/// `times[1..]`: the one loop of [`Stepper::replay`] and its sensitivities.
+pub(crate) fn replay<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
+    model: &Model<P>,
+    controller: &mut Controller<S>,
+    times: &[f64],
+    inputs: &[Input],
+    max_dt: f64,
+    mut y: SVector<S, N>,
+    mut sample: impl FnMut(f64, &SVector<S, N>),
+) -> Result<()> {
+    let plant = Plant {
+        model,
+        controller_model: None,
+    };
+    for (k, input) in inputs.iter().enumerate() {
+        let (start, span) = (times[k], times[k + 1] - times[k]);
+        // 1e-9 keeps 10 ms / 1 ms at 10 steps despite rounding in the division.
+        let steps = ((span / max_dt) - 1e-9).ceil().max(1.0) as usize;
+        let h = span / steps as f64;
+        controller.period = h;
+        for j in 0..steps {
+            let t = start + j as f64 * h;
+            let (_, next) = tick::<U, N, P, S>(plant, controller, Drive::input(*input), t, h, &y)?;
+            y = next;
+        }
+        sample(times[k + 1], &y);
+    }
+    Ok(())
+}
+
 /// The ticks of a rollout from `y` in any scalar (dual numbers: sensitivities), `sample`d
 /// after every step with its time. The one loop of [`Stepper::rollout`], [`Stepper::track`]
 /// and their sensitivities.
@@ -513,6 +609,40 @@ fn input_problem(model: &Model, input: &Input) -> Option<&'static str> {
     } else {
         None
     }
+}
+
+/// The times and inputs of a replay: at least two finite, strictly increasing times and one
+/// input fewer, each one the model can take.
+fn check_replay(model: &Model, times: &[f64], inputs: &[Input]) -> Result<()> {
+    if times.len() < 2 || inputs.len() + 1 != times.len() {
+        return Err(Error::invalid(
+            "inputs",
+            format!("{} inputs for {} times", inputs.len(), times.len()),
+            "one input per interval: at least two times and one input fewer",
+        ));
+    }
+    for (i, pair) in times.windows(2).enumerate() {
+        if !(pair[0].is_finite() && pair[1].is_finite() && pair[1] > pair[0]) {
+            return Err(Error::invalid(
+                format!("times[{}]", i + 1),
+                pair[1],
+                format!(
+                    "must be finite and greater than the time before ({} s)",
+                    pair[0]
+                ),
+            ));
+        }
+    }
+    for (i, input) in inputs.iter().enumerate() {
+        if let Some(rule) = input_problem(model, input) {
+            return Err(Error::invalid(
+                format!("inputs[{i}]"),
+                format!("{input:?}"),
+                rule,
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn check_commands(model: &Model, commands: &[Segment]) -> Result<()> {
