@@ -44,7 +44,7 @@ use crate::stepper::{Input, Stepper, StepperSettings, Trajectory};
 use crate::vehicle::Vehicle;
 
 /// Continuity defects below this (state units: m, rad, m/s, rad/s) count as met.
-const CONTINUITY_TOLERANCE: f64 = 1e-7;
+const CONTINUITY_TOLERANCE: f64 = 1e-6;
 
 /// A time step longer than this many times the median step of a log is a gap: a new segment
 /// starts after it, without a continuity residual (what happened in the gap is unknown).
@@ -89,7 +89,7 @@ impl Default for FitSettings {
             loss: Loss::Squares,
             huber: 1.345,
             max_iterations: 100,
-            tolerance: 1e-8,
+            tolerance: 1e-6,
         }
     }
 }
@@ -154,6 +154,8 @@ pub struct FitProgress {
     pub cost: f64,
     /// The damping λ.
     pub damping: f64,
+    /// The largest continuity defect between segments (state units: m, rad, m/s, rad/s).
+    pub defect: f64,
 }
 
 /// The residuals of one signal of one log at the estimate.
@@ -214,6 +216,76 @@ pub struct FitReport {
     pub residuals: Vec<SignalResiduals>,
     /// The base scenario with the estimates.
     pub fitted: Scenario,
+}
+
+impl FitReport {
+    /// The report as text: one line per parameter (guess, estimate ± standard error, whether
+    /// identifiable), the residuals' RMS against their noise, the fit's progress and the
+    /// warnings. What `ttmr fit` prints and `FitResult.report()` returns.
+    pub fn table(&self) -> String {
+        use std::fmt::Write;
+        let mut out = String::new();
+        let width = self.keys.iter().map(|k| k.len()).max().unwrap_or(0);
+        let _ = writeln!(
+            out,
+            "{:<width$}  {:>12}  {:>12}  {:>12}  {:>8}",
+            "parameter", "guess", "estimate", "std error", "rel"
+        );
+        for j in 0..self.keys.len() {
+            let se = self.standard_errors[j];
+            let relative = if se.is_finite() {
+                format!("{:.2} %", 100.0 * se / self.estimates[j].abs().max(1e-300))
+            } else {
+                "∞".into()
+            };
+            let _ = writeln!(
+                out,
+                "{:<width$}  {:>12.6}  {:>12.6}  {:>12.4e}  {:>8}{}",
+                self.keys[j],
+                self.initial[j],
+                self.estimates[j],
+                se,
+                relative,
+                if self.identifiable[j] {
+                    ""
+                } else {
+                    "  not identifiable"
+                }
+            );
+        }
+        for r in &self.residuals {
+            let _ = writeln!(
+                out,
+                "residual {} of {}: RMS {:.4e} (noise {:.4e}, {} samples)",
+                r.signal,
+                r.log,
+                r.rms,
+                r.noise,
+                r.residuals.len()
+            );
+        }
+        let _ = writeln!(
+            out,
+            "{} after {} iterations ({} segment simulations): cost {:.6e} → {:.6e}, residual \
+             scale {:.4} over {} residuals, {} segments",
+            if self.converged {
+                "converged"
+            } else {
+                "NOT converged"
+            },
+            self.iterations,
+            self.evaluations,
+            self.initial_cost,
+            self.cost,
+            self.residual_scale,
+            self.samples,
+            self.segments
+        );
+        for w in &self.warnings {
+            let _ = writeln!(out, "warning: {w}");
+        }
+        out
+    }
 }
 
 /// A ready fit: the base scenario, the logs, the parameters and the signals, checked.
@@ -728,6 +800,10 @@ impl Fit {
                 iteration: iterations,
                 cost: current.cost,
                 damping,
+                defect: current
+                    .constraints
+                    .iter()
+                    .fold(0.0, |m: f64, c| m.max(c.abs())),
             };
             if progress(&report).is_break() {
                 return Err(Error::Interrupted { t: 0.0 });
@@ -887,12 +963,12 @@ impl Fit {
 
 /// The constrained Gauss–Newton step with Marquardt's damping λ: the KKT system
 ///
-/// [S H S + λ I, (C S)ᵀ; C S, 0] [y; ν] = [−S g; −α c],  δ = S y,  α = 1/(1 + λ),
+/// [S H S + λ I, (C S)ᵀ; C S, 0] [y; ν] = [−S g; −c],  δ = S y,
 ///
 /// in unknowns scaled by S = diag(1/√H_ii) (λ dimensionless, the solve well conditioned
-/// whatever the units). The step removes the fraction α of the linearized continuity defects:
-/// all of them as λ → 0, less as the damping grows (a damped step must be short in every
-/// direction). Returns δ and the multipliers ν, or None when the system is singular.
+/// whatever the units). The step meets the linearized continuity constraints exactly (the
+/// damping shortens it only within them). Returns δ and the multipliers ν, or None when the
+/// system is singular.
 fn constrained_step(at: &Evaluation, damping: f64) -> Option<(DVector<f64>, Vec<f64>)> {
     let h = &at.hessian;
     let q = h.nrows();
@@ -921,7 +997,7 @@ fn constrained_step(at: &Evaluation, damping: f64) -> Option<(DVector<f64>, Vec<
         rhs[a] = -at.gradient[a] * scale[a];
     }
     for r in 0..m {
-        rhs[q + r] = -at.constraints[r] / (1.0 + damping);
+        rhs[q + r] = -at.constraints[r];
     }
     let solution = kkt.lu().solve(&rhs)?;
     if solution.iter().any(|v| !v.is_finite()) {
