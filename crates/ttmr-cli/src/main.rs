@@ -3,6 +3,7 @@
 //! into runs.csv (see docs/sweep.md).
 
 mod error;
+mod fit;
 mod input;
 mod output;
 mod plot;
@@ -63,6 +64,14 @@ enum Command {
         #[arg(long)]
         keep_trajectories: bool,
     },
+    /// Fit vehicle parameters to logged runs; write fit.json, fitted.toml and residuals.svg.
+    Fit {
+        /// Fit TOML file (docs/fit.md): base scenario, logs, parameters, noise.
+        fit: PathBuf,
+        /// Output folder [default: out/<fit file stem>/].
+        #[arg(long, short, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Validate a scenario and print it with its defaults filled in.
     Check {
         /// Scenario TOML file, or `-` to read it from standard input.
@@ -111,6 +120,7 @@ fn main() -> ExitCode {
             keep_trajectories,
         })
         .and_then(|text| print(&text)),
+        Command::Fit { fit, out } => fit::fit(&fit, out.as_deref()).and_then(|text| print(&text)),
         Command::Check {
             scenario,
             overrides,

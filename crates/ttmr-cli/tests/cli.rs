@@ -733,3 +733,86 @@ fn every_example_of_the_scenario_doc_runs() {
         );
     }
 }
+
+/// `ttmr fit` on the bundled example (docs/fit.md) recovers the hidden vehicle of
+/// examples/fit/truth.toml within two standard errors, writes fit.json, residuals.svg and a
+/// fitted.toml that `ttmr run` takes.
+#[test]
+fn fit_example_recovers_the_hidden_vehicle_and_its_fitted_scenario_runs() {
+    let dir = std::env::temp_dir().join(format!("ttmr-fit-example-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let output = Command::new(env!("CARGO_BIN_EXE_ttmr"))
+        .args([
+            "fit",
+            repo_file("examples/fit/fit.toml").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("converged after"), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("fit.json")).unwrap()).unwrap();
+    let truth = [
+        ("vehicle.trailer.body_mass", 120.0),
+        ("vehicle.trailer.body_inertia", 15.0),
+        ("vehicle.trailer.caster.trail", 0.05),
+        ("vehicle.trailer.caster.rolling_resistance", 20.0),
+        ("vehicle.robot.hitch_offset", 0.45),
+    ];
+    for (key, value) in truth {
+        let estimate = report["estimates"][key].as_f64().unwrap();
+        let se = report["standard_errors"][key].as_f64().unwrap();
+        assert!(
+            (estimate - value).abs() <= 2.0 * se,
+            "{key}: {estimate} ± {se}"
+        );
+        assert_eq!(report["identifiable"][key], true);
+    }
+    assert!(std::fs::read_to_string(dir.join("residuals.svg"))
+        .unwrap()
+        .starts_with("<svg"));
+    let run = Command::new(env!("CARGO_BIN_EXE_ttmr"))
+        .args(["run", dir.join("fitted.toml").to_str().unwrap(), "--out"])
+        .arg(dir.join("run"))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A fit file with a bound that excludes the guess is bad input (exit 2) located at the key.
+#[test]
+fn fit_with_bounds_excluding_the_guess_is_bad_input_at_its_line() {
+    let dir = std::env::temp_dir().join(format!("ttmr-fit-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fit = dir.join("bad.toml");
+    let example = repo_file("examples/fit");
+    std::fs::write(
+        &fit,
+        format!(
+            "base = \"{0}/guess.toml\"\nlogs = [\"{0}/field-log.csv\"]\n\n[[parameters]]\nkey = \"vehicle.trailer.body_mass\"\nupper = 100.0\n\n[noise]\nx_q = 0.01\n",
+            example.display()
+        ),
+    )
+    .unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_ttmr"))
+        .args(["fit", fit.to_str().unwrap(), "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("bad.toml:6:1: parameters[0].upper = 100: the bounds [none, 100] exclude the initial guess 156"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
