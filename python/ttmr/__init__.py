@@ -17,6 +17,9 @@ as the ``ttmr`` command line), so a scenario run here gives the CLI's numbers::
     A, B = ttmr.linearize(model, model.initial_state, [1.0, 1.0])   # exact Jacobians
     ttmr.sensitivity(scenario, ["vehicle.trailer.body_mass"])        # dx(t)/dp of the run
 
+    fitted = ttmr.fit(scenario, "log.csv", ["vehicle.trailer.body_mass"])  # from logs
+    print(fitted.report())                      # estimates ± standard errors (docs/fit.md)
+
 Plots (``pip install 'ttmr[plot]'``) are in :mod:`ttmr.plot`. Sweeps: ``ttmr.sweep(path)`` on this
 machine, ``ttmr.dask.sweep(client, path)`` on a Dask cluster (docs/sweep.md).
 """
@@ -36,9 +39,11 @@ from ttmr._core import (
     trailer_column,
 )
 from ttmr._derivatives import Sensitivity, linearize, sensitivity
+from ttmr._fit import FitResult, fit
 from ttmr._sweep import sweep
 
 __all__ = [
+    "FitResult",
     "PRESETS",
     "Model",
     "Result",
@@ -49,6 +54,7 @@ __all__ = [
     "Stepper",
     "Sweep",
     "__version__",
+    "fit",
     "linearize",
     "run",
     "run_batch",

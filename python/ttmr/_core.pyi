@@ -17,6 +17,7 @@ __all__ = [
     "Model",
     "Stepper",
     "_sensitivity",
+    "_fit",
     "run",
     "run_batch",
     "_scenario_from_state",
@@ -254,6 +255,61 @@ class Stepper:
 
 def _sensitivity(scenario: Scenario, keys: list[str]) -> _Sensitivities:
     """Trajectory sensitivities of a scenario's run (use ``ttmr.sensitivity``)."""
+
+class _SignalResiduals(TypedDict):
+    """The residuals of one signal of one log at a fit's estimate."""
+
+    log: str
+    """The log's source (a path, ``logs[0]``)."""
+    signal: str
+    """Signal name (a trajectory.csv column)."""
+    t: _FloatArray
+    """Sample times, s."""
+    residuals: _FloatArray
+    """Model minus log, in the signal's unit (angles on the circle)."""
+    rms: float
+    """Root mean square of the residuals."""
+    noise: float
+    """The noise σ given for the signal."""
+
+class _FitReport(TypedDict):
+    """What a fit found (the fields of ttmr-core's ``FitReport``)."""
+
+    keys: list[str]
+    initial: list[float]
+    estimates: list[float]
+    standard_errors: list[float]
+    correlation: _FloatArray
+    identifiable: list[bool]
+    warnings: list[str]
+    iterations: int
+    evaluations: int
+    converged: bool
+    initial_cost: float
+    cost: float
+    residual_scale: float
+    samples: int
+    degrees_of_freedom: int
+    segments: int
+    residuals: list[_SignalResiduals]
+    scenario: Scenario
+    """The base scenario with the estimates."""
+    report: str
+    """The text report (``ttmr fit``'s)."""
+
+def _fit(
+    scenario: Scenario,
+    logs: list[tuple[str, list[str], list[list[float]]]],
+    parameters: list[tuple[str, float | None, float | None]],
+    noise: list[tuple[str, float]],
+    segment: float,
+    dt: float | None,
+    loss: str,
+    huber: float,
+    max_iterations: int,
+    tolerance: float,
+) -> _FitReport:
+    """Fits vehicle parameters to logs, GIL released (use ``ttmr.fit``)."""
 
 def trailer_column(base: str, index: int) -> str:
     """The name of trailer ``index``'s column ``base`` (0: the first trailer): ``x_n``,

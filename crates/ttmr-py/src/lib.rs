@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 
 mod convert;
 mod error;
+mod fit;
 mod input;
 mod interrupt;
 mod model;
@@ -28,6 +29,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_class::<stepper::PyStepper>()?;
     m.add_function(wrap_pyfunction!(stepper::_sensitivity, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::_fit, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(model::trailer_column, m)?)?;
     m.add_function(wrap_pyfunction!(run::run_batch, m)?)?;
