@@ -1479,7 +1479,11 @@ impl Prepared {
                     let d =
                         |i: usize, seed: usize| derivatives[(local * n + i) * seed_count + seed];
                     for (jp, slope) in slopes.iter().enumerate() {
-                        let mut value: f64 = dx.iter().map(|&(i, c)| c * d(i, jp)).sum();
+                        let mut value: f64 = dx
+                            .iter()
+                            .filter(|e| e.0 != usize::MAX)
+                            .map(|&(i, c)| c * d(i, jp))
+                            .sum();
                         value += dp
                             .iter()
                             .filter(|(k, _)| *k == jp)
@@ -1488,7 +1492,11 @@ impl Prepared {
                         row.push(value * slope / signal.noise);
                     }
                     for m in 0..n {
-                        let value: f64 = dx.iter().map(|&(i, c)| c * d(i, p + m)).sum();
+                        let value: f64 = dx
+                            .iter()
+                            .filter(|e| e.0 != usize::MAX)
+                            .map(|&(i, c)| c * d(i, p + m))
+                            .sum();
                         row.push(value / signal.noise);
                     }
                     accumulate(&mut out, &index, &row, r, weight);
@@ -1529,17 +1537,18 @@ impl Prepared {
         (self.loss, self.huber)
     }
 
-    /// h(x), its non-zero ∂h/∂x_i and ∂h/∂p_j (fit key index).
+    /// h(x), its non-zero ∂h/∂x_i and ∂h/∂p_j (fit key index), padded with [`NONE`]: no
+    /// allocation per residual.
     fn observe(
         &self,
         observation: Observation,
         x: &[f64],
         r_pn: f64,
         r_qp: f64,
-    ) -> (f64, Sparse, Sparse) {
+    ) -> (f64, [Entry; 3], [Entry; 2]) {
         match observation {
-            Observation::State(i) => (x[i], vec![(i, 1.0)], Vec::new()),
-            Observation::Difference(a, b) => (x[a] - x[b], vec![(a, 1.0), (b, -1.0)], Vec::new()),
+            Observation::State(i) => (x[i], [(i, 1.0), NONE, NONE], [NONE; 2]),
+            Observation::Difference(a, b) => (x[a] - x[b], [(a, 1.0), (b, -1.0), NONE], [NONE; 2]),
             Observation::Robot(axis) => {
                 let theta_n = self.layout.theta_trailer(0);
                 let (sn, cn) = x[theta_n].sin_cos();
@@ -1563,21 +1572,21 @@ impl Prepared {
                         Y_N,
                     )
                 };
-                let mut dp = Vec::new();
-                if let Some(k) = self.trailer_hitch {
-                    dp.push((k, en));
-                }
-                if let Some(k) = self.robot_hitch {
-                    dp.push((k, eq));
-                }
-                (h, vec![(origin, 1.0), (theta_n, dn), (THETA_Q, dq)], dp)
+                let dp = [
+                    self.trailer_hitch.map_or(NONE, |k| (k, en)),
+                    self.robot_hitch.map_or(NONE, |k| (k, eq)),
+                ];
+                (h, [(origin, 1.0), (theta_n, dn), (THETA_Q, dq)], dp)
             }
         }
     }
 }
 
-/// Non-zero entries (index, value) of a derivative row.
-type Sparse = Vec<(usize, f64)>;
+/// An unused entry (index, value) of a derivative row: it adds nothing and names no index.
+const NONE: Entry = (usize::MAX, 0.0);
+
+/// One entry (index, value) of a derivative row.
+type Entry = (usize, f64);
 
 /// Adds one weighted row of the Jacobian (non-zero at `index`) with residual `r` to the
 /// normal equations.
