@@ -4,10 +4,12 @@
 
 mod error;
 mod fit;
+mod foxglove;
 mod input;
 mod output;
 mod plot;
 mod progress;
+mod replay;
 mod report;
 mod svg;
 mod sweep;
@@ -35,7 +37,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scenario; write trajectory.csv, summary.json and SVG plots; print a summary.
+    /// Run a scenario; write trajectory.csv, summary.json, SVG plots, replay.html and the resolved
+    /// scenario.toml; print a summary.
     Run {
         /// Scenario TOML file, or `-` to read it from standard input.
         scenario: PathBuf,
@@ -46,6 +49,9 @@ enum Command {
         /// `--set stop.t_end=5 --set vehicle.trailer.caster.trail=0.05` (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
+        /// Also write run.mcap for Foxglove (as `[output] mcap = true` does).
+        #[arg(long)]
+        mcap: bool,
     },
     /// Run every run of a sweep file in parallel; write runs.csv (one row per run) and sweep.json.
     Sweep {
@@ -70,6 +76,17 @@ enum Command {
         fit: PathBuf,
         /// Output folder [default: out/<fit file stem>/].
         #[arg(long, short, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Rebuild the animated replay page of a run from its trajectory.csv.
+    Replay {
+        /// trajectory.csv of a run (a log in the same columns works too).
+        csv: PathBuf,
+        /// The run's scenario, for the vehicle [default: scenario.toml beside the CSV].
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
+        /// The page to write [default: replay.html beside the CSV].
+        #[arg(long, short, value_name = "FILE")]
         out: Option<PathBuf>,
     },
     /// Validate a scenario and print it with its defaults filled in.
@@ -105,7 +122,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             overrides,
-        } => run(&scenario, out.as_deref(), &overrides),
+            mcap,
+        } => run(&scenario, out.as_deref(), &overrides, mcap),
         Command::Sweep {
             sweep,
             out,
@@ -121,6 +139,12 @@ fn main() -> ExitCode {
         })
         .and_then(|text| print(&text)),
         Command::Fit { fit, out } => fit::fit(&fit, out.as_deref()).and_then(|text| print(&text)),
+        Command::Replay { csv, scenario, out } => replay::replay(&replay::Request {
+            csv: &csv,
+            scenario: scenario.as_deref(),
+            out: out.as_deref(),
+        })
+        .and_then(|text| print(&text)),
         Command::Check {
             scenario,
             overrides,
@@ -181,11 +205,11 @@ fn load(path: &Path, overrides: &[String]) -> Result<Loaded, CliError> {
 }
 
 /// `ttmr run`.
-fn run(path: &Path, out: Option<&Path>, overrides: &[String]) -> Result<(), CliError> {
+fn run(path: &Path, out: Option<&Path>, overrides: &[String], mcap: bool) -> Result<(), CliError> {
     let Loaded {
         scenario,
         simulation,
-        ..
+        source,
     } = load(path, overrides)?;
     let name = scenario.name.clone().unwrap_or_else(|| "scenario".into());
     let dir = match out {
@@ -209,6 +233,27 @@ fn run(path: &Path, out: Option<&Path>, overrides: &[String]) -> Result<(), CliE
     for (file, svg) in plot::figures(&record, simulation.model()) {
         write_atomic(&dir.join(file), |w| w.write_all(svg.as_bytes()))?;
     }
+    let resolved = resolved_text(&scenario, &simulation, &source)?;
+    write_atomic(&dir.join(replay::SCENARIO_FILE), |w| {
+        w.write_all(resolved.as_bytes())
+    })?;
+    if scenario.output.replay {
+        replay::write_page(&dir, &record, simulation.model())?;
+    } else {
+        output::remove_file(&dir.join(replay::REPLAY_FILE))?;
+    }
+    if mcap || scenario.output.mcap {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        foxglove::write(&record, simulation.model(), &mut bytes).map_err(|e| CliError::Write {
+            path: dir.join(foxglove::MCAP_FILE),
+            source: io::Error::other(e),
+        })?;
+        write_atomic(&dir.join(foxglove::MCAP_FILE), |w| {
+            w.write_all(bytes.get_ref())
+        })?;
+    } else {
+        output::remove_file(&dir.join(foxglove::MCAP_FILE))?;
+    }
     write_atomic(&dir.join(SUMMARY_FILE), |w| {
         output::write_summary(&record.summary, w)
     })?;
@@ -223,12 +268,25 @@ fn run(path: &Path, out: Option<&Path>, overrides: &[String]) -> Result<(), CliE
 /// `ttmr check`.
 fn check(path: &Path, overrides: &[String]) -> Result<(), CliError> {
     let loaded = load(path, overrides)?;
-    let resolved = ttmr_core::resolve::written_out(&loaded.scenario, loaded.simulation.resolved())?;
+    print(&resolved_text(
+        &loaded.scenario,
+        &loaded.simulation,
+        &loaded.source,
+    )?)
+}
+
+/// The scenario with every default written out, as `ttmr check` prints it and `ttmr run` saves
+/// it (scenario.toml): it runs as it is, from any folder.
+fn resolved_text(
+    scenario: &Scenario,
+    simulation: &Simulation,
+    source: &str,
+) -> Result<String, CliError> {
+    let resolved = ttmr_core::resolve::written_out(scenario, simulation.resolved())?;
     let text = resolved.to_toml_string()?;
-    print(&format!(
-        "# {} resolved by `ttmr check` (ttmr {}). Keys left out take the defaults listed in\n\
+    Ok(format!(
+        "# {source} resolved by `ttmr check` (ttmr {}). Keys left out take the defaults listed in\n\
          # docs/scenario.md.\n{text}",
-        loaded.source,
         env!("CARGO_PKG_VERSION")
     ))
 }

@@ -39,7 +39,12 @@ pub fn prepare_dir(dir: &Path) -> Result<(), CliError> {
 
 /// Removes the previous run's summary (if any) before new result files replace the old ones.
 pub fn remove_stale_summary(dir: &Path) -> Result<(), CliError> {
-    let path = dir.join(SUMMARY_FILE);
+    remove_file(&dir.join(SUMMARY_FILE))
+}
+
+/// Removes `path` if it is there (an earlier run's file that this run does not write).
+pub fn remove_file(path: &Path) -> Result<(), CliError> {
+    let path = path.to_path_buf();
     match fs::remove_file(&path) {
         Err(e) if e.kind() != io::ErrorKind::NotFound => Err(CliError::Write { path, source: e }),
         _ => Ok(()),

@@ -264,6 +264,22 @@ pub struct OutputSpec {
     /// is refused before the run starts).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_samples: Option<u64>,
+    /// Whether `ttmr run` writes the animated replay page `replay.html` (default true).
+    #[serde(skip_serializing_if = "is_true")]
+    pub replay: bool,
+    /// Whether `ttmr run` writes `run.mcap` for Foxglove (default false).
+    #[serde(skip_serializing_if = "is_false")]
+    pub mcap: bool,
+}
+
+/// Whether a flag is at its default, false (it is then left out of written scenarios).
+fn is_false(flag: &bool) -> bool {
+    !*flag
+}
+
+/// Whether a flag is at its default, true (it is then left out of written scenarios).
+fn is_true(flag: &bool) -> bool {
+    *flag
 }
 
 impl Default for OutputSpec {
@@ -271,6 +287,8 @@ impl Default for OutputSpec {
         OutputSpec {
             rate_hz: 50.0,
             max_samples: None,
+            replay: true,
+            mcap: false,
         }
     }
 }
