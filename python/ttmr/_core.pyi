@@ -146,6 +146,8 @@ class Result:
     @property
     def scenario(self) -> Scenario:
         """The scenario that was run."""
+    def replay_html(self) -> str:
+        """The animated replay page of this run, as ``ttmr run`` writes it (replay.html)."""
     def to_dict(self) -> dict[str, _FloatArray]:
         """All columns as a dict of float64 arrays, in CSV order."""
     def to_pandas(self) -> Any:

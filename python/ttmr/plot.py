@@ -2,6 +2,8 @@
 
 ``path`` (q and n with the dashed reference and vehicle outlines every few seconds),
 ``hitch_angle``, ``swivel_disturbance`` (τ̄_d) and ``torques``; ``figures`` makes all four.
+``replay`` writes the CLI's animated replay page (replay.html) and ``animate`` makes a matplotlib
+animation of the vehicle (GIF through Pillow, MP4 through ffmpeg) for notebooks.
 Needs matplotlib (``pip install 'ttmr[plot]'``). Every number drawn comes from the Result and
 from the core's geometry (:meth:`ttmr.Model.outlines`); nothing is computed here.
 """
@@ -9,7 +11,10 @@ from the core's geometry (:meth:`ttmr.Model.outlines`); nothing is computed here
 from __future__ import annotations
 
 import math
+import os
+import webbrowser
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, cast
 
 import numpy as np
@@ -17,10 +22,11 @@ import numpy as np
 from ttmr._core import Model, Result, trailer_column
 
 if TYPE_CHECKING:
+    from matplotlib.animation import FuncAnimation
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["figures", "hitch_angle", "path", "swivel_disturbance", "torques"]
+__all__ = ["animate", "figures", "hitch_angle", "path", "replay", "swivel_disturbance", "torques"]
 
 ROBOT = "#1f5fbf"
 TRAILER = "#d9731a"
@@ -250,3 +256,121 @@ def figures(result: Result) -> dict[str, Figure]:
         "swivel_disturbance": swivel_disturbance(result),
         "torques": torques(result),
     }
+
+
+def replay(
+    result: Result, path: str | os.PathLike[str] = "replay.html", open_browser: bool = False
+) -> Path:
+    """Writes the animated replay page of ``result`` to ``path`` — the same self-contained HTML
+    as the CLI's replay.html (docs/replay.md) — atomically (a temporary file renamed), opens it in
+    the default browser if ``open_browser``, and returns the path."""
+    target = Path(path)
+    page = result.replay_html()
+    temp = target.with_name(f".{target.name}.ttmr-tmp-{os.getpid()}")
+    try:
+        temp.write_text(page, encoding="utf-8")
+        os.replace(temp, target)
+    finally:
+        if temp.exists():
+            temp.unlink()
+    if open_browser:
+        webbrowser.open(target.resolve().as_uri())
+    return target
+
+
+def animate(
+    result: Result,
+    path: str | os.PathLike[str] | None = None,
+    fps: float = 20.0,
+    speed: float = 1.0,
+    dpi: float = 100.0,
+) -> FuncAnimation:
+    """A matplotlib animation of the run: the reference dashed, the traces of q and each n up to
+    now, and the vehicle (outlines, wheels, drawbars, casters from :meth:`ttmr.Model.outlines`)
+    at times ``speed / fps`` apart, with the time in the title. Saved to ``path`` if given:
+    ``.gif`` through Pillow, ``.mp4`` through ffmpeg (where installed). In a notebook, show it
+    with ``IPython.display.HTML(anim.to_jshtml())``."""
+    if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
+        raise ValueError(f"fps = {fps} and speed = {speed} must be finite and > 0")
+    plt = _pyplot()
+    from matplotlib.animation import FuncAnimation
+
+    model = Model(result.scenario)
+    names = model.state_names
+    missing = [name for name in names if name not in result]
+    if missing:
+        raise ValueError(f"the result has no column {missing[0]!r} of this vehicle's state")
+    t = result["t"]
+    if len(t) == 0:
+        raise ValueError("the result has no samples")
+    states = np.column_stack([result[name] for name in names])
+    count = max(1, int(math.floor((t[-1] - t[0]) * fps / speed)) + 1)
+    times = t[0] + np.arange(count) * speed / fps
+    rows = np.minimum(np.searchsorted(t, times + 1e-9, side="right") - 1, len(t) - 1)
+
+    # The figure takes the run's aspect (equal axes), within 2.4–6.4 in of height.
+    spans = [
+        np.nanmax(result["x_q"]) - np.nanmin(result["x_q"]),
+        np.nanmax(result["y_q"]) - np.nanmin(result["y_q"]),
+    ]
+    ratio = (spans[1] + 3.0) / (spans[0] + 3.0) if np.all(np.isfinite(spans)) else 0.8
+    fig, ax = plt.subplots(figsize=(6.4, min(6.4, max(2.4, 6.4 * ratio)) + 0.8), dpi=dpi)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, color="#eeeeee")
+    if "x_ref" in result and np.any(np.isfinite(result["x_ref"])):
+        ax.plot(result["x_ref"], result["y_ref"], "--", color=REFERENCE, linewidth=1.0, label="reference")
+    traces = [("robot q", result["x_q"], result["y_q"], ROBOT)]
+    for i in range(_trailer_count(result)):
+        label = "trailer n" if _trailer_count(result) == 1 else f"trailer {i + 1} n"
+        traces.append(
+            (label, result[trailer_column("x_n", i)], result[trailer_column("y_n", i)], PALETTE[i % 4])
+        )
+    lines = [ax.plot([], [], color=color, linewidth=1.5, label=label)[0] for label, _, _, color in traces]
+    # The whole run fixes the limits (with the vehicle's size as margin).
+    xs = np.concatenate([x[np.isfinite(x)] for _, x, _, _ in traces])
+    ys = np.concatenate([y[np.isfinite(y)] for _, _, y, _ in traces])
+    first = model.outlines(states[0]) if np.all(np.isfinite(states[0])) else None
+    margin = 1.0
+    if first is not None:
+        margin = float(np.ptp(np.vstack([first["robot"], *first["trailers"]]), axis=0).max())
+    ax.set_xlim(xs.min() - margin, xs.max() + margin)
+    ax.set_ylim(ys.min() - margin, ys.max() + margin)
+    ax.legend(loc="upper right", fontsize=8)
+    vehicle: list[Any] = []
+    events = result.summary.get("events") or []
+
+    def draw(k: int) -> list[Any]:
+        row = int(rows[k])
+        for artist in vehicle:
+            artist.remove()
+        vehicle.clear()
+        for line, (_, x, y, _) in zip(lines, traces):
+            line.set_data(x[: row + 1], y[: row + 1])
+        state = states[row]
+        if np.all(np.isfinite(state)):
+            shapes = model.outlines(state)
+            vehicle.extend(ax.fill(*shapes["robot"].T, facecolor=ROBOT, alpha=0.25, edgecolor=ROBOT))
+            for i, outline in enumerate(shapes["trailers"]):
+                color = PALETTE[i % len(PALETTE)]
+                vehicle.extend(ax.fill(*outline.T, facecolor=color, alpha=0.25, edgecolor=color))
+            for bar in shapes["drawbars"]:
+                vehicle.extend(ax.plot(*bar.T, color="#555555", linewidth=1.5))
+            for caster in shapes["casters"]:
+                vehicle.extend(ax.plot(*caster.T, color="#555555", linewidth=1.2))
+            for wheel in shapes["wheels"]:
+                vehicle.extend(ax.plot(*wheel.T, color="#111111", linewidth=2.5))
+        title = f"{_title(result, 'replay')}  t = {times[k]:.2f} s"
+        passed = [e for e in events if e.get("t", math.inf) <= times[k] + 1e-9]
+        if passed:
+            title += f"  — {passed[0].get('kind', 'event')} at {passed[0]['t']:.2f} s"
+        ax.set_title(title, fontsize=10)
+        return [*lines, *vehicle]
+
+    animation = FuncAnimation(fig, draw, frames=count, interval=1000.0 / fps, blit=False)
+    if path is not None:
+        target = Path(path)
+        writer = "ffmpeg" if target.suffix.lower() == ".mp4" else "pillow"
+        animation.save(str(target), writer=writer, fps=fps, dpi=dpi)
+    return animation

@@ -62,3 +62,41 @@ def test_kinematic_run_has_a_torque_note():
     figure = plot.torques(ttmr.run(scenario))
     assert "kinematic" in figure.axes[0].texts[0].get_text()
     plt.close(figure)
+
+
+def test_replay_writes_the_clis_page(tmp_path):
+    """ttmr.plot.replay gives byte for byte the replay.html `ttmr run` writes for the same run."""
+    import subprocess
+
+    from support import SCENARIOS, cli_binary
+
+    binary = cli_binary()
+    if binary is None:
+        pytest.skip("the ttmr CLI is not built: set TTMR_BIN or build target/release/ttmr")
+    path = SCENARIOS / "open-loop-torque.toml"
+    subprocess.run(
+        [str(binary), "run", str(path), "--out", str(tmp_path / "cli")], check=True, capture_output=True
+    )
+    written = plot.replay(ttmr.run(ttmr.Scenario.from_file(path)), tmp_path / "python.html")
+    assert written == tmp_path / "python.html"
+    assert written.read_bytes() == (tmp_path / "cli" / "replay.html").read_bytes()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_animate_makes_a_gif_of_the_expected_frames(result, tmp_path):
+    from PIL import Image
+
+    target = tmp_path / "run.gif"
+    animation = plot.animate(result, target, fps=4, speed=2.0, dpi=40)
+    # 5 s at 2 s of run per second and 4 frames per second: frames at t = 0, 0.5, …, 5.
+    with Image.open(target) as gif:
+        assert gif.n_frames == 11
+        gif.seek(0)
+        first = gif.convert("RGB").tobytes()
+        gif.seek(10)
+        last = gif.convert("RGB").tobytes()
+    assert first != last
+    assert animation._fig.axes[0].get_title().endswith("t = 5.00 s")
+    plt.close(animation._fig)
+    with pytest.raises(ValueError, match="fps"):
+        plot.animate(result, fps=0)

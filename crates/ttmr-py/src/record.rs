@@ -4,9 +4,10 @@ use numpy::PyArray1;
 use pyo3::exceptions::{PyImportError, PyKeyError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList, PyTuple};
-use ttmr_core::{Record, Scenario, Summary};
+use ttmr_core::{Record, Scenario, Simulation, Summary};
 
 use crate::convert::{quoted, vector};
+use crate::error::core;
 use crate::scenario::PyScenario;
 
 /// The result of one run: the CLI's trajectory.csv as NumPy columns plus its summary.json.
@@ -81,6 +82,15 @@ impl PyRecord {
         PyScenario {
             inner: self.scenario.clone(),
         }
+    }
+
+    /// The animated replay page of this run, as `ttmr run` writes it (replay.html: one
+    /// self-contained HTML document; `ttmr.plot.replay` writes and opens it).
+    fn replay_html(&self, py: Python<'_>) -> PyResult<String> {
+        core(py, || {
+            let simulation = Simulation::new(&self.scenario)?;
+            ttmr_replay::page(&self.record, simulation.model())
+        })
     }
 
     /// All columns as a dict of float64 arrays, in CSV order.
