@@ -22,6 +22,12 @@ if [ -d crates/ttmr-core/examples ]; then
 fi
 if [ -f tools/test-python.sh ]; then
   echo "== python"
+  # The CLI binary `cargo test` built (its tests run it), so the Python tests need not build it.
+  target_dir=$(cargo metadata --format-version 1 --no-deps |
+    python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
+  if [ -z "${TTMR_BIN:-}" ] && [ -x "$target_dir/release/ttmr" ]; then
+    export TTMR_BIN="$target_dir/release/ttmr"
+  fi
   bash tools/test-python.sh
 fi
 echo "== all tests passed"
