@@ -17,7 +17,7 @@ echo "== fresh virtual environment ($("$python" --version))"
 "$python" -m venv "$work/venv"
 venv_python="$work/venv/bin/python"
 "$venv_python" -m pip install --quiet --upgrade pip
-"$venv_python" -m pip install --quiet "maturin>=1.9.4,<2" pytest numpy scipy mypy pandas matplotlib "dask[distributed]" "mcap>=1.2"
+"$venv_python" -m pip install --quiet "maturin>=1.9.4,<2" pytest numpy scipy mypy pandas matplotlib "dask[distributed]" "mcap>=1.2" pyarrow
 
 echo "== wheel (maturin build --release)"
 "$work/venv/bin/maturin" build --release --quiet --interpreter "$venv_python" --out "$work/wheels"

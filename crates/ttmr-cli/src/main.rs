@@ -13,6 +13,8 @@ mod replay;
 mod report;
 mod svg;
 mod sweep;
+#[cfg(feature = "parquet")]
+mod tables;
 mod template;
 
 use std::io::{self, Write};
@@ -52,6 +54,9 @@ enum Command {
         /// Also write run.mcap for Foxglove (as `[output] mcap = true` does).
         #[arg(long)]
         mcap: bool,
+        /// Also write trajectory.parquet (as `[output] parquet = true` does).
+        #[arg(long)]
+        parquet: bool,
     },
     /// Run every run of a sweep file in parallel; write runs.csv (one row per run) and sweep.json.
     Sweep {
@@ -123,7 +128,13 @@ fn main() -> ExitCode {
             out,
             overrides,
             mcap,
-        } => run(&scenario, out.as_deref(), &overrides, mcap),
+            parquet,
+        } => run(
+            &scenario,
+            out.as_deref(),
+            &overrides,
+            Extras { mcap, parquet },
+        ),
         Command::Sweep {
             sweep,
             out,
@@ -204,8 +215,21 @@ fn load(path: &Path, overrides: &[String]) -> Result<Loaded, CliError> {
     })
 }
 
+/// The files `ttmr run` writes beyond the scenario's `[output]` keys (its command-line flags).
+struct Extras {
+    /// `--mcap`: run.mcap.
+    mcap: bool,
+    /// `--parquet`: trajectory.parquet.
+    parquet: bool,
+}
+
 /// `ttmr run`.
-fn run(path: &Path, out: Option<&Path>, overrides: &[String], mcap: bool) -> Result<(), CliError> {
+fn run(
+    path: &Path,
+    out: Option<&Path>,
+    overrides: &[String],
+    flags: Extras,
+) -> Result<(), CliError> {
     let Loaded {
         scenario,
         simulation,
@@ -242,7 +266,7 @@ fn run(path: &Path, out: Option<&Path>, overrides: &[String], mcap: bool) -> Res
     } else {
         output::remove_file(&dir.join(replay::REPLAY_FILE))?;
     }
-    if mcap || scenario.output.mcap {
+    if flags.mcap || scenario.output.mcap {
         let mut bytes = std::io::Cursor::new(Vec::new());
         foxglove::write(&record, simulation.model(), &mut bytes).map_err(|e| CliError::Write {
             path: dir.join(foxglove::MCAP_FILE),
@@ -254,6 +278,12 @@ fn run(path: &Path, out: Option<&Path>, overrides: &[String], mcap: bool) -> Res
     } else {
         output::remove_file(&dir.join(foxglove::MCAP_FILE))?;
     }
+    let parquet_path = dir.join(output::TRAJECTORY_PARQUET);
+    if flags.parquet || scenario.output.parquet {
+        write_trajectory_parquet(&parquet_path, &record)?;
+    } else {
+        output::remove_file(&parquet_path)?;
+    }
     write_atomic(&dir.join(SUMMARY_FILE), |w| {
         output::write_summary(&record.summary, w)
     })?;
@@ -263,6 +293,28 @@ fn run(path: &Path, out: Option<&Path>, overrides: &[String], mcap: bool) -> Res
         report::table(&record.summary),
         dir.display()
     ))
+}
+
+/// trajectory.parquet (crate::tables), written atomically.
+#[cfg(feature = "parquet")]
+fn write_trajectory_parquet(path: &Path, record: &ttmr_core::Record) -> Result<(), CliError> {
+    let bytes = tables::to_bytes(&tables::trajectory(record)).map_err(|e| CliError::Write {
+        path: path.to_path_buf(),
+        source: io::Error::other(e),
+    })?;
+    write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// Without the `parquet` feature, asking for trajectory.parquet is an error, not a silent skip.
+#[cfg(not(feature = "parquet"))]
+fn write_trajectory_parquet(path: &Path, _record: &ttmr_core::Record) -> Result<(), CliError> {
+    Err(CliError::Write {
+        path: path.to_path_buf(),
+        source: io::Error::other(
+            "this ttmr was built without Parquet (cargo feature `parquet` of ttmr-cli); \
+             rebuild with it or leave out --parquet / [output] parquet",
+        ),
+    })
 }
 
 /// `ttmr check`.

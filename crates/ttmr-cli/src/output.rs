@@ -20,6 +20,8 @@ use crate::error::CliError;
 
 /// Name of the summary file, written last.
 pub const SUMMARY_FILE: &str = "summary.json";
+/// The trajectory as Parquet (`[output] parquet = true` or `--parquet`; CLI feature `parquet`).
+pub const TRAJECTORY_PARQUET: &str = "trajectory.parquet";
 
 /// Creates `dir` (and its parents) and checks that files can be created in it, so that a bad
 /// `--out` is reported before a long simulation rather than after it.

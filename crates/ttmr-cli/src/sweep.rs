@@ -23,6 +23,8 @@ use crate::report::number;
 
 /// The results table.
 pub const RUNS_FILE: &str = "runs.csv";
+/// The results table as Parquet, written once the sweep completes (CLI feature `parquet`).
+pub const PARQUET_FILE: &str = "runs.parquet";
 /// What the sweep is: keys, run count, seed, base scenario.
 pub const SWEEP_FILE: &str = "sweep.json";
 /// Folder of the kept trajectories.
@@ -73,6 +75,9 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
     };
     output::prepare_dir(&dir)?;
     let runs_path = dir.join(RUNS_FILE);
+    // runs.parquet is written once the table is complete: an older one never stands beside a
+    // table still being written.
+    output::remove_file(&dir.join(PARQUET_FILE))?;
     let header = header(&sweep);
     let description = description(&sweep);
 
@@ -199,6 +204,9 @@ pub fn sweep(request: &Request) -> Result<String, CliError> {
     }
     drop(table.writer);
     write_table(&runs_path, &header, &table.rows)
+        .map_err(|e| CliError::SweepStopped(Box::new(e)))?;
+    #[cfg(feature = "parquet")]
+    write_parquet(&dir.join(PARQUET_FILE), &sweep, &header, &table.rows)
         .map_err(|e| CliError::SweepStopped(Box::new(e)))?;
     let failed = table.rows.values().filter(|row| row.failed).count();
     let jackknifed = table.rows.values().filter(|row| row.jackknifed).count();
@@ -549,6 +557,89 @@ fn write_table(
         rows.values()
             .try_for_each(|row| w.write_all(row.line.as_bytes()))
     })
+}
+
+/// Writes runs.parquet atomically: the columns of runs.csv, typed (crate::tables): the varied
+/// keys from the sweep's own values, the metrics and the error read back from the rows' cells.
+#[cfg(feature = "parquet")]
+fn write_parquet(
+    path: &Path,
+    sweep: &Sweep,
+    header: &[String],
+    rows: &BTreeMap<usize, Finished>,
+) -> Result<(), CliError> {
+    use crate::tables::{Column, Values};
+    let bad = |message: String| CliError::Write {
+        path: path.to_path_buf(),
+        source: io::Error::other(message),
+    };
+    let runs: Vec<usize> = rows.keys().copied().collect();
+    let cells: Vec<Vec<String>> = rows.values().map(|row| fields(&row.line)).collect();
+    let keys = sweep.keys().len();
+    let parameters: Vec<Vec<toml::Value>> = runs.iter().map(|&run| sweep.parameters(run)).collect();
+    let mut columns = vec![Column {
+        name: header[0].clone(),
+        values: Values::Int(runs.iter().map(|&run| run as i64).collect()),
+    }];
+    for (k, name) in header[1..=keys].iter().enumerate() {
+        let values: Vec<&toml::Value> = parameters.iter().map(|p| &p[k]).collect();
+        let is = |test: fn(&toml::Value) -> bool| values.iter().all(|v| test(v));
+        let values = if is(|v| v.is_integer()) {
+            Values::Int(values.iter().filter_map(|v| v.as_integer()).collect())
+        } else if is(|v| v.is_integer() || v.is_float()) {
+            Values::Float(
+                values
+                    .iter()
+                    .map(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
+                    .collect(),
+            )
+        } else if is(|v| v.is_bool()) {
+            Values::Bool(values.iter().filter_map(|v| v.as_bool()).collect())
+        } else {
+            Values::Text(
+                values
+                    .iter()
+                    .map(|v| Some(v.as_str().map_or_else(|| v.to_string(), str::to_string)))
+                    .collect(),
+            )
+        };
+        columns.push(Column {
+            name: name.clone(),
+            values,
+        });
+    }
+    for (i, name) in header.iter().enumerate().skip(1 + keys).take(METRICS.len()) {
+        let values = cells
+            .iter()
+            .map(|row| match row[i].as_str() {
+                "" => Ok(None),
+                cell => cell
+                    .parse::<f64>()
+                    .map(Some)
+                    .map_err(|_| bad(format!("{name} = {cell:?} is not a number"))),
+            })
+            .collect::<Result<_, _>>()?;
+        columns.push(Column {
+            name: name.clone(),
+            values: Values::Float(values),
+        });
+    }
+    let error_at = 1 + keys + METRICS.len();
+    columns.push(Column {
+        name: header[error_at].clone(),
+        values: Values::Text(
+            cells
+                .iter()
+                .map(|row| Some(row[error_at].clone()).filter(|e| !e.is_empty()))
+                .collect(),
+        ),
+    });
+    columns.push(Column {
+        name: header[error_at + 1].clone(),
+        values: Values::Bool(rows.values().map(|row| row.jackknifed).collect()),
+    });
+    let bytes = crate::tables::to_bytes(&columns).map_err(|e| bad(e.to_string()))?;
+    write_atomic(path, |w| w.write_all(&bytes))
 }
 
 /// Removes the trajectories of an earlier sweep into the same folder (`trajectories/run-<i>.csv`

@@ -270,6 +270,9 @@ pub struct OutputSpec {
     /// Whether `ttmr run` writes `run.mcap` for Foxglove (default false).
     #[serde(skip_serializing_if = "is_false")]
     pub mcap: bool,
+    /// Whether `ttmr run` also writes `trajectory.parquet` (default false).
+    #[serde(skip_serializing_if = "is_false")]
+    pub parquet: bool,
 }
 
 /// Whether a flag is at its default, false (it is then left out of written scenarios).
@@ -289,6 +292,7 @@ impl Default for OutputSpec {
             max_samples: None,
             replay: true,
             mcap: false,
+            parquet: false,
         }
     }
 }
