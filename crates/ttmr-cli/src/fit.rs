@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::json;
 use ttmr_core::fit::{Fit, FitReport};
+use ttmr_replay::palette::{self, ROBOT, SECOND, TRAILER};
 
 use crate::error::CliError;
 use crate::output::{self, write_atomic};
@@ -18,7 +19,7 @@ pub const FITTED_FILE: &str = "fitted.toml";
 /// Residuals of each signal against time.
 pub const RESIDUALS_FILE: &str = "residuals.svg";
 
-const COLORS: [&str; 4] = ["#1f5fbf", "#d9731a", "#2a9d3c", "#8e44ad"];
+const COLORS: [&str; 4] = [ROBOT, TRAILER, SECOND, palette::TRAILERS[2]];
 
 /// Runs `ttmr fit` and returns the text to print.
 pub fn fit(path: &Path, out: Option<&Path>) -> Result<String, CliError> {

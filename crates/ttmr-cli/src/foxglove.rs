@@ -22,6 +22,7 @@ use ttmr_core::kinematics::poses;
 use ttmr_core::simulation::trailer_column;
 use ttmr_core::sketch::Sketch;
 use ttmr_core::{Model, Record};
+use ttmr_replay::palette::{self, DRAWBAR, REFERENCE, ROBOT, WHEEL};
 
 /// The file `ttmr run` writes.
 pub const MCAP_FILE: &str = "run.mcap";
@@ -155,14 +156,9 @@ fn scene(record: &Record, model: &Model, state: &[f64], t0: f64) -> Option<Value
             .collect()
     };
     let mut entities = Vec::new();
-    let mut robot = vec![line(
-        &in_frame("robot", &sketch.robot),
-        true,
-        0.02,
-        "#1f5fbf",
-    )];
+    let mut robot = vec![line(&in_frame("robot", &sketch.robot), true, 0.02, ROBOT)];
     for wheel in &sketch.driving_wheels {
-        robot.push(line(&in_frame("robot", wheel), false, 0.05, "#111111"));
+        robot.push(line(&in_frame("robot", wheel), false, 0.05, WHEEL));
     }
     entities.push(entity("robot", "robot", t0, robot));
     for (i, trailer) in sketch.trailers.iter().enumerate() {
@@ -173,17 +169,22 @@ fn scene(record: &Record, model: &Model, state: &[f64], t0: f64) -> Option<Value
             format!("trailer_{i}")
         };
         let mut lines = vec![
-            line(&in_frame(&name, &trailer.outline), true, 0.02, "#d9731a"),
+            line(
+                &in_frame(&name, &trailer.outline),
+                true,
+                0.02,
+                palette::trailer(i),
+            ),
             // The drawbar: p → n is rigid in the trailer, the body in front → p in that body.
             line(
                 &in_frame(&name, &trailer.drawbar[1..]),
                 false,
                 0.03,
-                "#555555",
+                DRAWBAR,
             ),
         ];
         for wheel in &trailer.fixed_wheels {
-            lines.push(line(&in_frame(&name, wheel), false, 0.05, "#111111"));
+            lines.push(line(&in_frame(&name, wheel), false, 0.05, WHEEL));
         }
         entities.push(entity(&name, &name, t0, lines));
         entities.push(entity(
@@ -194,7 +195,7 @@ fn scene(record: &Record, model: &Model, state: &[f64], t0: f64) -> Option<Value
                 &in_frame(&front, &trailer.drawbar[..2]),
                 false,
                 0.03,
-                "#555555",
+                DRAWBAR,
             )],
         ));
         for (j, caster) in trailer.casters.iter().enumerate() {
@@ -208,9 +209,9 @@ fn scene(record: &Record, model: &Model, state: &[f64], t0: f64) -> Option<Value
                         &in_frame(&frame, &[caster.kingpin, caster.contact]),
                         false,
                         0.015,
-                        "#555555",
+                        DRAWBAR,
                     ),
-                    line(&in_frame(&frame, &caster.wheel), false, 0.04, "#111111"),
+                    line(&in_frame(&frame, &caster.wheel), false, 0.04, WHEEL),
                 ],
             ));
         }
@@ -227,7 +228,7 @@ fn scene(record: &Record, model: &Model, state: &[f64], t0: f64) -> Option<Value
                 "reference",
                 "world",
                 t0,
-                vec![line(&points, false, 0.015, "#777777")],
+                vec![line(&points, false, 0.015, REFERENCE)],
             ));
         }
     }

@@ -11,11 +11,15 @@
 //! `setView("follow" | "fit")`, `state()`), which the browser test uses to compare what is drawn
 //! with the CSV.
 
+pub mod palette;
+
 use nalgebra::Vector2;
 use serde_json::{json, Value};
 use ttmr_core::simulation::trailer_column;
 use ttmr_core::sketch::Sketch;
 use ttmr_core::{Error, Model, Record, Result};
+
+use crate::palette::{DRAWBAR, ROBOT, TRAILER, WHEEL};
 
 /// At most this many frames (record rows) are embedded; longer records are decimated evenly,
 /// keeping the first and the last row. 2,000 frames keep the 60 s sharp-turn run near 1 MB.
@@ -24,13 +28,6 @@ pub const MAX_FRAMES: usize = 2000;
 /// Coordinates and plotted values are rounded to this many decimals (0.1 mm; 1e-4 of a plotted
 /// unit), which is far below a pixel and keeps the page small.
 const DECIMALS: i32 = 4;
-
-const ROBOT: &str = "#1f5fbf";
-const TRAILER: &str = "#d9731a";
-const SECOND: &str = "#2a9d3c";
-const WHEEL: &str = "#111111";
-const DRAWBAR: &str = "#555555";
-const PALETTE: [&str; 4] = [TRAILER, SECOND, "#8e44ad", "#c0392b"];
 
 /// The HTML around the data: styles and the player script.
 const TEMPLATE: &str = include_str!("page.html");
@@ -100,7 +97,7 @@ fn sketch_shapes(sketch: &Sketch) -> Vec<(ShapeStyle, Vec<f64>)> {
         push(format!("robot {side} wheel"), WHEEL, false, 4.0, wheel);
     }
     for (i, trailer) in sketch.trailers.iter().enumerate() {
-        let color = PALETTE[i % PALETTE.len()];
+        let color = palette::trailer(i);
         let name = format!("trailer {}", i + 1);
         push(
             format!("{name} drawbar"),
@@ -223,7 +220,7 @@ fn data(record: &Record, model: &Model) -> Result<Value> {
             format!("trailer {} n", i + 1)
         };
         traces.push(json!({
-            "label": label, "color": PALETTE[i % PALETTE.len()],
+            "label": label, "color": palette::trailer(i),
             "x": sampled(column(record, &trailer_column("x_n", i)), &rows),
             "y": sampled(column(record, &trailer_column("y_n", i)), &rows),
         }));
@@ -251,7 +248,7 @@ fn data(record: &Record, model: &Model) -> Result<Value> {
             } else {
                 format!("Δθ_{}", i + 1)
             };
-            json!({"label": label, "color": PALETTE[i % PALETTE.len()],
+            json!({"label": label, "color": palette::trailer(i),
                    "y": scaled(&trailer_column("hitch_angle", i), degrees)})
         })
         .collect();
