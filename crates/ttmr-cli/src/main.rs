@@ -254,7 +254,8 @@ fn run(
     write_atomic(&dir.join("trajectory.csv"), |w| {
         output::write_csv(&record, w)
     })?;
-    for (file, svg) in plot::figures(&record, simulation.model()) {
+    let figure_options = plot::Options::of(&scenario.output);
+    for (file, svg) in plot::figures(&record, simulation.model(), &figure_options) {
         write_atomic(&dir.join(file), |w| w.write_all(svg.as_bytes()))?;
     }
     let resolved = resolved_text(&scenario, &simulation, &source)?;

@@ -9,24 +9,45 @@ use ttmr_core::simulation::trailer_column;
 use ttmr_core::sketch::Sketch;
 use ttmr_core::{Model, Record};
 
-use crate::svg::{message_figure, nice_step, Figure, Line, Panel, Shape};
+use ttmr_core::scenario::OutputSpec;
+use ttmr_replay::palette::{self, DRAWBAR, REFERENCE, ROBOT, TRAILER, WHEEL};
 
-const ROBOT: &str = "#1f5fbf";
-const TRAILER: &str = "#d9731a";
-const REFERENCE: &str = "#777";
-const SECOND: &str = "#2a9d3c";
-const WHEEL: &str = "#111";
-const PALETTE: [&str; 4] = [TRAILER, SECOND, "#8e44ad", "#c0392b"];
-/// About this many vehicle outlines are drawn along the path.
+use crate::svg::{message_figure, Dot, DotKind, Figure, Label, Line, Panel, Shape, Style};
+
+/// At most about this many vehicle outlines are drawn along the path.
 const SNAPSHOTS: f64 = 8.0;
+/// Outlines are at least this many vehicle lengths of travel apart, so they do not overlap.
+const SNAPSHOT_SPACING: f64 = 1.1;
+
+/// How the figures are laid out: the `[output]` keys `figure_width` and `figure_title`.
+pub struct Options {
+    /// Screen or print sizes.
+    pub style: Style,
+    /// Whether each figure has the scenario's name as its title.
+    pub titles: bool,
+}
+
+impl Options {
+    /// The options a scenario's `[output]` table asks for.
+    pub fn of(output: &OutputSpec) -> Options {
+        Options {
+            style: output.figure_width.map_or(Style::SCREEN, Style::print),
+            titles: output.figure_title,
+        }
+    }
+}
 
 /// The SVG figures of a run as (file name, document), in a fixed order.
-pub fn figures(record: &Record, model: &Model) -> Vec<(&'static str, String)> {
+pub fn figures(record: &Record, model: &Model, options: &Options) -> Vec<(&'static str, String)> {
+    let svg = |figure: Figure| figure.to_svg_with(&options.style);
     vec![
-        ("path.svg", path_figure(record, model)),
-        ("hitch_angle.svg", hitch_angle_figure(record)),
-        ("swivel_disturbance.svg", swivel_figure(record)),
-        ("torques.svg", torque_figure(record)),
+        ("path.svg", svg(path_figure(record, model, options))),
+        ("hitch_angle.svg", svg(hitch_angle_figure(record, options))),
+        (
+            "swivel_disturbance.svg",
+            svg(swivel_figure(record, options)),
+        ),
+        ("torques.svg", torque_figure(record, options)),
     ]
 }
 
@@ -52,8 +73,13 @@ fn has_data(points: &[(f64, f64)]) -> bool {
     points.iter().any(|p| p.0.is_finite() && p.1.is_finite())
 }
 
-fn title(record: &Record, what: &str) -> String {
-    format!("{}: {what}", record.summary.scenario)
+/// A figure's title ("scenario: what"), or none when the options say so.
+fn title(record: &Record, options: &Options, what: &str) -> String {
+    if options.titles {
+        format!("{}: {what}", record.summary.scenario)
+    } else {
+        String::new()
+    }
 }
 
 /// Events as vertical markers on the time plots.
@@ -73,18 +99,20 @@ fn trailer_count(record: &Record) -> usize {
         .count()
 }
 
-fn path_figure(record: &Record, model: &Model) -> String {
+/// The x–y paths of q and each trailer's n, the reference, start (disc) and end (square) of each
+/// path, and the vehicle's outlines thinned by distance travelled, each labelled with its time.
+fn path_figure(record: &Record, model: &Model, options: &Options) -> Figure {
     let mut panel = Panel {
         y_label: "y [m]".into(),
         equal_aspect: true,
         height: 620.0,
         ..Default::default()
     };
-    panel.lines.push(line(
-        "robot q",
+    let mut bodies = vec![(
+        "robot q".to_string(),
         zip(column(record, "x_q"), column(record, "y_q"), 1.0),
         ROBOT,
-    ));
+    )];
     let trailers = trailer_count(record);
     for i in 0..trailers {
         let label = if trailers == 1 {
@@ -92,15 +120,31 @@ fn path_figure(record: &Record, model: &Model) -> String {
         } else {
             format!("trailer {} n", i + 1)
         };
-        panel.lines.push(line(
-            &label,
+        bodies.push((
+            label,
             zip(
                 column(record, &trailer_column("x_n", i)),
                 column(record, &trailer_column("y_n", i)),
                 1.0,
             ),
-            PALETTE[i % PALETTE.len()],
+            palette::trailer(i),
         ));
+    }
+    for (label, points, color) in &bodies {
+        let finite = || points.iter().filter(|p| p.0.is_finite() && p.1.is_finite());
+        if let (Some(&start), Some(&end)) = (finite().next(), finite().next_back()) {
+            panel.dots.push(Dot {
+                at: start,
+                kind: DotKind::Circle,
+                color,
+            });
+            panel.dots.push(Dot {
+                at: end,
+                kind: DotKind::Square,
+                color,
+            });
+        }
+        panel.lines.push(line(label, points.clone(), color));
     }
     // Drawn last, dashed, so that it shows even where the tracking is exact.
     let reference = zip(column(record, "x_ref"), column(record, "y_ref"), 1.0);
@@ -113,118 +157,239 @@ fn path_figure(record: &Record, model: &Model) -> String {
             width: 1.4,
         });
     }
-    let every = snapshot_interval(record);
-    if let Some(every) = every {
-        panel.shapes = snapshots(record, model, every);
-        panel.note = Some(format!("outlines every {every} s"));
-    }
-    Figure {
-        title: title(record, "path"),
-        x_label: "x [m]".into(),
-        panels: vec![panel],
-    }
-    .to_svg()
-}
-
-/// A 1–2–5 interval giving about [`SNAPSHOTS`] outlines over the run.
-fn snapshot_interval(record: &Record) -> Option<f64> {
-    let t = column(record, "t");
-    let t_last = *t.last()?;
-    (t_last > 0.0).then(|| nice_step(t_last / SNAPSHOTS))
-}
-
-/// The vehicle's [`Sketch`] (outlines, wheels, drawbars, casters) at t = 0, every, 2·every, …
-/// and at the last sample.
-fn snapshots(record: &Record, model: &Model, every: f64) -> Vec<Shape> {
-    let t = column(record, "t");
-    let layout = model.layout();
-    let vehicle = model.vehicle();
-    let state_columns: Option<Vec<&[f64]>> = layout
-        .names()
-        .iter()
-        .map(|name| record.column(name))
-        .collect();
-    let Some(state_columns) = state_columns else {
-        return Vec::new();
-    };
-    let Some(&t_last) = t.last() else {
-        return Vec::new();
-    };
-    let mut rows: Vec<usize> = (0..)
-        .map(|k| k as f64 * every)
-        .take_while(|&target| target <= t_last + 1e-9)
-        .map(|target| t.partition_point(|&s| s < target - 1e-9).min(t.len() - 1))
-        .collect();
-    rows.push(t.len() - 1);
-    rows.dedup();
-
-    let mut shapes = Vec::new();
-    let polyline = |points: &[Vector2<f64>], color, closed| Shape {
-        points: points.iter().map(|c| (c.x, c.y)).collect(),
-        color,
-        closed,
-    };
-    for row in rows {
-        let state: Option<Vec<f64>> = state_columns.iter().map(|c| c.get(row).copied()).collect();
-        let Some(state) = state.filter(|s| s.iter().all(|v| v.is_finite())) else {
-            continue;
-        };
-        let Ok(sketch) = Sketch::at(vehicle, &state) else {
-            continue;
-        };
-        shapes.push(polyline(&sketch.robot, ROBOT, true));
-        for wheel in &sketch.driving_wheels {
-            shapes.push(polyline(wheel, WHEEL, false));
-        }
-        for (i, trailer) in sketch.trailers.iter().enumerate() {
-            shapes.push(polyline(&trailer.outline, PALETTE[i % PALETTE.len()], true));
-            shapes.push(polyline(&trailer.drawbar, "#444", false));
-            for wheel in &trailer.fixed_wheels {
-                shapes.push(polyline(wheel, WHEEL, false));
-            }
-            for caster in &trailer.casters {
-                shapes.push(polyline(&[caster.kingpin, caster.contact], "#222", false));
-                shapes.push(polyline(&caster.wheel, WHEEL, false));
-            }
-        }
-    }
-    shapes
-}
-
-fn hitch_angle_figure(record: &Record) -> String {
-    let t = column(record, "t");
-    let trailers = trailer_count(record);
-    let mut panel = Panel {
-        y_label: "hitch angle Δθ = θ_n − θ_q [deg]".into(),
-        markers: event_markers(record),
-        height: 320.0,
-        ..Default::default()
-    };
-    for i in 0..trailers {
-        let label = if trailers == 1 {
-            "Δθ".to_string()
-        } else {
-            format!("Δθ_{} (trailer {} − body in front)", i + 1, i + 1)
-        };
-        panel.lines.push(line(
-            &label,
-            zip(
-                t,
-                column(record, &trailer_column("hitch_angle", i)),
-                180.0 / std::f64::consts::PI,
-            ),
-            PALETTE[i % PALETTE.len()],
+    let paths: Vec<&[(f64, f64)]> = bodies.iter().map(|b| &b.1[..]).collect();
+    if let Some(spacing) = snapshot_spacing(record, model, &paths) {
+        let rows = snapshot_rows(&travel(&paths), spacing);
+        let (shapes, labels) = snapshots(record, model, &rows);
+        panel.shapes = shapes;
+        panel.labels = labels;
+        panel.note = Some(format!(
+            "outline every {} m · ● start ■ end",
+            round_spacing(spacing)
         ));
     }
     Figure {
-        title: title(record, "hitch angle"),
-        x_label: "t [s]".into(),
+        title: title(record, options, "path"),
+        x_label: "x [m]".into(),
         panels: vec![panel],
     }
-    .to_svg()
 }
 
-fn swivel_figure(record: &Record) -> String {
+/// The distance travelled up to each row: the sum, over rows, of the largest step any body's
+/// reference point (q, each trailer's n) made; a non-finite sample adds nothing.
+fn travel(paths: &[&[(f64, f64)]]) -> Vec<f64> {
+    let rows = paths.iter().map(|p| p.len()).min().unwrap_or(0);
+    let mut distance = Vec::with_capacity(rows);
+    let mut total = 0.0;
+    for row in 0..rows {
+        if row > 0 {
+            let step = paths
+                .iter()
+                .map(|p| (p[row].0 - p[row - 1].0).hypot(p[row].1 - p[row - 1].1))
+                .filter(|d| d.is_finite())
+                .fold(0.0, f64::max);
+            total += step;
+        }
+        distance.push(total);
+    }
+    distance
+}
+
+/// The travel between two outlines: a vehicle length (times [`SNAPSHOT_SPACING`]), or more so
+/// that about [`SNAPSHOTS`] outlines are drawn. None when nothing moved.
+fn snapshot_spacing(record: &Record, model: &Model, paths: &[&[(f64, f64)]]) -> Option<f64> {
+    let total = *travel(paths).last()?;
+    let length = sketch_at(record, model, 0).map_or(0.0, |sketch| {
+        let points: Vec<Vector2<f64>> = sketch_points(&sketch);
+        let (lo, hi) = points.iter().fold(
+            (
+                Vector2::repeat(f64::INFINITY),
+                Vector2::repeat(f64::NEG_INFINITY),
+            ),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        (hi - lo).norm()
+    });
+    (total > 0.0).then(|| (SNAPSHOT_SPACING * length).max(total / SNAPSHOTS))
+}
+
+/// The spacing as written in the note (two significant digits).
+fn round_spacing(spacing: f64) -> String {
+    let digits = (1 - spacing.log10().floor() as i32).max(0) as usize;
+    format!("{spacing:.digits$}")
+}
+
+/// The rows at which outlines are drawn: the first, each row `spacing` of travel past the one
+/// before, and the last (the one before it dropped if they would be closer than half a spacing).
+fn snapshot_rows(travel: &[f64], spacing: f64) -> Vec<usize> {
+    let Some(&total) = travel.last() else {
+        return Vec::new();
+    };
+    let mut rows = vec![0];
+    let mut next = spacing;
+    for (row, &s) in travel.iter().enumerate() {
+        if s >= next && s <= total - spacing / 2.0 {
+            rows.push(row);
+            next = s + spacing;
+        }
+    }
+    rows.push(travel.len() - 1);
+    rows.dedup();
+    rows
+}
+
+/// The vehicle's [`Sketch`] at a recorded row (None where its state is not all finite).
+fn sketch_at(record: &Record, model: &Model, row: usize) -> Option<Sketch> {
+    let state: Option<Vec<f64>> = model
+        .layout()
+        .names()
+        .iter()
+        .map(|name| record.column(name).and_then(|c| c.get(row).copied()))
+        .collect();
+    let state = state.filter(|s| s.iter().all(|v| v.is_finite()))?;
+    Sketch::at(model.vehicle(), &state).ok()
+}
+
+/// Every vertex of a sketch.
+fn sketch_points(sketch: &Sketch) -> Vec<Vector2<f64>> {
+    let mut points = sketch.robot.to_vec();
+    points.extend(sketch.driving_wheels.iter().flatten());
+    for trailer in &sketch.trailers {
+        points.extend(&trailer.outline);
+        points.extend(&trailer.drawbar);
+        points.extend(trailer.fixed_wheels.iter().flatten());
+        for caster in &trailer.casters {
+            points.extend(&caster.wheel);
+        }
+    }
+    points
+}
+
+/// The vehicle's [`Sketch`] (outlines, wheels, drawbars, casters) at each of `rows`, and a time
+/// label beside the robot's q at each.
+fn snapshots(record: &Record, model: &Model, rows: &[usize]) -> (Vec<Shape>, Vec<Label>) {
+    let t = column(record, "t");
+    let (x_q, y_q) = (column(record, "x_q"), column(record, "y_q"));
+    let mut shapes = Vec::new();
+    let mut labels = Vec::new();
+    let polyline = |points: &[Vector2<f64>], color, closed, width| Shape {
+        points: points.iter().map(|c| (c.x, c.y)).collect(),
+        color,
+        closed,
+        width,
+    };
+    for &row in rows {
+        let Some(sketch) = sketch_at(record, model, row) else {
+            continue;
+        };
+        shapes.push(polyline(&sketch.robot, ROBOT, true, 1.0));
+        for wheel in &sketch.driving_wheels {
+            shapes.push(polyline(wheel, WHEEL, false, 1.6));
+        }
+        for (i, trailer) in sketch.trailers.iter().enumerate() {
+            shapes.push(polyline(&trailer.outline, palette::trailer(i), true, 1.0));
+            shapes.push(polyline(&trailer.drawbar, DRAWBAR, false, 2.0));
+            for wheel in &trailer.fixed_wheels {
+                shapes.push(polyline(wheel, WHEEL, false, 1.6));
+            }
+            for caster in &trailer.casters {
+                shapes.push(polyline(
+                    &[caster.kingpin, caster.contact],
+                    DRAWBAR,
+                    false,
+                    1.0,
+                ));
+                shapes.push(polyline(&caster.wheel, WHEEL, false, 1.6));
+            }
+        }
+        if let (Some(&t), Some(&x), Some(&y)) = (t.get(row), x_q.get(row), y_q.get(row)) {
+            labels.push(Label {
+                at: (x, y),
+                text: format!("{} s", time_label(t)),
+            });
+        }
+    }
+    (shapes, labels)
+}
+
+/// A time for a label: whole seconds as such, else one decimal.
+fn time_label(t: f64) -> String {
+    if (t - t.round()).abs() < 0.05 {
+        format!("{:.0}", t.round())
+    } else {
+        format!("{t:.1}")
+    }
+}
+
+/// The headings θ_q and θ_n of each trailer, and below them each hitch angle Δθ in its own
+/// panel (the paper's Figs 4 and 7), in degrees against t; events marked.
+fn hitch_angle_figure(record: &Record, options: &Options) -> Figure {
+    let t = column(record, "t");
+    let degrees = 180.0 / std::f64::consts::PI;
+    let trailers = trailer_count(record);
+    let markers = event_markers(record);
+    let mut headings = Panel {
+        y_label: "heading [deg]".into(),
+        markers: markers.clone(),
+        height: 240.0,
+        ..Default::default()
+    };
+    headings.lines.push(line(
+        "θ_q (robot)",
+        zip(t, column(record, "theta_q"), degrees),
+        ROBOT,
+    ));
+    let mut panels = Vec::new();
+    for i in 0..trailers {
+        let color = palette::trailer(i);
+        let (heading, hitch, y_label) = if trailers == 1 {
+            (
+                "θ_n (trailer)".to_string(),
+                "Δθ = θ_n − θ_q".to_string(),
+                "hitch angle Δθ [deg]".to_string(),
+            )
+        } else {
+            let front = if i == 0 {
+                "θ_q".to_string()
+            } else {
+                format!("θ_n{i}")
+            };
+            (
+                format!("θ_n{} (trailer {})", i + 1, i + 1),
+                format!("Δθ_{} = θ_n{} − {front}", i + 1, i + 1),
+                format!("Δθ_{} [deg]", i + 1),
+            )
+        };
+        headings.lines.push(line(
+            &heading,
+            zip(t, column(record, &trailer_column("theta_n", i)), degrees),
+            color,
+        ));
+        panels.push(Panel {
+            y_label,
+            lines: vec![line(
+                &hitch,
+                zip(
+                    t,
+                    column(record, &trailer_column("hitch_angle", i)),
+                    degrees,
+                ),
+                color,
+            )],
+            markers: markers.clone(),
+            height: 240.0,
+            ..Default::default()
+        });
+    }
+    panels.insert(0, headings);
+    Figure {
+        title: title(record, options, "headings and hitch angle"),
+        x_label: "t [s]".into(),
+        panels,
+    }
+}
+
+fn swivel_figure(record: &Record, options: &Options) -> Figure {
     let t = column(record, "t");
     let markers = event_markers(record);
     let panel = |label: &str, y_label: &str, name: &str, color| Panel {
@@ -235,28 +400,28 @@ fn swivel_figure(record: &Record) -> String {
         ..Default::default()
     };
     Figure {
-        title: title(record, "caster swivel disturbance τ̄_d"),
+        title: title(record, options, "caster swivel disturbance τ̄_d"),
         x_label: "t [s]".into(),
         panels: vec![
             panel("τ̄_d,1 (along v_q)", "τ̄_d,1 [N]", "tau_d_1", ROBOT),
             panel("τ̄_d,2 (along ω_q)", "τ̄_d,2 [N·m]", "tau_d_2", TRAILER),
         ],
     }
-    .to_svg()
 }
 
-fn torque_figure(record: &Record) -> String {
+fn torque_figure(record: &Record, options: &Options) -> String {
     let t = column(record, "t");
     let left = zip(t, column(record, "tau_1"), 1.0);
     let right = zip(t, column(record, "tau_2"), 1.0);
     if !has_data(&left) && !has_data(&right) {
         return message_figure(
-            &title(record, "wheel torques"),
+            &options.style,
+            &title(record, options, "wheel torques"),
             "no torques (kinematic): the speeds are prescribed",
         );
     }
     Figure {
-        title: title(record, "wheel torques"),
+        title: title(record, options, "wheel torques"),
         x_label: "t [s]".into(),
         panels: vec![Panel {
             y_label: "τ [N·m]".into(),
@@ -269,5 +434,28 @@ fn torque_figure(record: &Record) -> String {
             ..Default::default()
         }],
     }
-    .to_svg()
+    .to_svg_with(&options.style)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outlines_are_a_spacing_of_travel_apart_and_the_last_is_kept() {
+        let travel: Vec<f64> = (0..=10).map(f64::from).collect();
+        // 9 would be closer than half a spacing to the end (10): dropped, the end kept.
+        assert_eq!(snapshot_rows(&travel, 3.0), [0, 3, 6, 10]);
+        assert_eq!(snapshot_rows(&travel, 20.0), [0, 10]);
+        // Standing still (a turn on the spot adds no travel) adds no outline.
+        let paused = [0.0, 1.0, 1.0, 1.0, 1.0, 2.0, 3.0];
+        assert_eq!(snapshot_rows(&paused, 1.0), [0, 1, 5, 6]);
+    }
+
+    #[test]
+    fn travel_is_the_largest_step_of_any_body() {
+        let q = [(0.0, 0.0), (1.0, 0.0), (1.0, 0.0)];
+        let n = [(0.0, 0.0), (0.0, 0.5), (0.0, 2.5)];
+        assert_eq!(travel(&[&q, &n]), [0.0, 1.0, 3.0]);
+    }
 }

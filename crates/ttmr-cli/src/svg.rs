@@ -4,20 +4,124 @@
 
 use std::fmt::Write as _;
 
-/// Figure width, px.
-const WIDTH: f64 = 820.0;
-/// Left margin (y tick labels and y label), px.
-const LEFT: f64 = 84.0;
-/// Right margin, px.
-const RIGHT: f64 = 24.0;
-/// Space above the first panel (title), px.
-const TOP: f64 = 60.0;
-/// Space between stacked panels (tick labels), px.
-const GAP: f64 = 56.0;
-/// Space below the last panel (tick labels and x label), px.
-const BOTTOM: f64 = 56.0;
 /// Points closer than this to the last drawn point of a polyline are dropped, px.
 const MIN_SEGMENT: f64 = 0.3;
+/// Millimetres per metre, for the physical width of a print figure.
+const MM_PER_M: f64 = 1000.0;
+/// Points (1/72 in) per metre.
+const PT_PER_M: f64 = 72.0 / 0.0254;
+
+/// Sizes of a figure, in its own units (px on screen, pt in print).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Style {
+    /// Figure width.
+    pub width: f64,
+    /// The physical width, m, when the figure is for print (None: `width` px on screen).
+    pub print_width_m: Option<f64>,
+    /// Text size.
+    pub font: f64,
+    /// Title text size.
+    pub title_font: f64,
+    /// Size of texts at data points (never below 8 pt in print).
+    pub label_font: f64,
+    /// Left margin (y tick labels and y label).
+    pub left: f64,
+    /// Right margin.
+    pub right: f64,
+    /// Space above the first panel with a title.
+    pub top: f64,
+    /// Space above the first panel without a title (its legend).
+    pub top_untitled: f64,
+    /// Space between stacked panels (tick labels and the next legend).
+    pub gap: f64,
+    /// Space below the last panel (tick labels and x label).
+    pub bottom: f64,
+    /// Baseline of the title.
+    pub title_baseline: f64,
+    /// Baseline of x tick labels below the plot area.
+    pub x_tick_below: f64,
+    /// Baseline of the x label below the plot area.
+    pub x_label_below: f64,
+    /// Gap between the plot area and the y tick labels.
+    pub y_tick_gap: f64,
+    /// Downward shift of a y tick label from its tick (about a third of the text size).
+    pub y_tick_drop: f64,
+    /// x of the (rotated) y label's centre.
+    pub y_label_x: f64,
+    /// Ticks at least this far apart along x.
+    pub x_tick_spacing: f64,
+    /// Ticks at least this far apart along y.
+    pub y_tick_spacing: f64,
+    /// Legend entry: line sample and padding.
+    pub legend_pad: f64,
+    /// Legend entry: estimated width per character.
+    pub char_width: f64,
+    /// Panel heights are scaled by this (they are given for the screen style).
+    pub height_scale: f64,
+    /// Stroke widths are scaled by this.
+    pub stroke: f64,
+}
+
+impl Style {
+    /// The screen figure: 820 px wide, 12 px text.
+    pub const SCREEN: Style = Style {
+        width: 820.0,
+        print_width_m: None,
+        font: 12.0,
+        title_font: 16.0,
+        label_font: 11.0,
+        left: 84.0,
+        right: 24.0,
+        top: 60.0,
+        top_untitled: 34.0,
+        gap: 56.0,
+        bottom: 56.0,
+        title_baseline: 26.0,
+        x_tick_below: 16.0,
+        x_label_below: 38.0,
+        y_tick_gap: 6.0,
+        y_tick_drop: 4.0,
+        y_label_x: 20.0,
+        x_tick_spacing: 90.0,
+        y_tick_spacing: 50.0,
+        legend_pad: 34.0,
+        char_width: 6.5,
+        height_scale: 1.0,
+        stroke: 1.0,
+    };
+
+    /// A figure for print, `width_m` wide (0.0889 m = 3.5 in, one IEEE column), laid out in pt
+    /// with 8 pt text at that width.
+    pub fn print(width_m: f64) -> Style {
+        let width = width_m * PT_PER_M;
+        let font = 8.0;
+        Style {
+            width,
+            print_width_m: Some(width_m),
+            font,
+            title_font: 9.0,
+            label_font: font,
+            left: 5.0 * font,
+            right: 1.2 * font,
+            top: 3.9 * font,
+            top_untitled: 2.2 * font,
+            gap: 3.6 * font,
+            bottom: 3.4 * font,
+            title_baseline: 1.4 * font,
+            x_tick_below: 1.25 * font,
+            x_label_below: 2.8 * font,
+            y_tick_gap: 0.4 * font,
+            y_tick_drop: 0.33 * font,
+            y_label_x: 1.0 * font,
+            x_tick_spacing: 6.5 * font,
+            y_tick_spacing: 3.6 * font,
+            legend_pad: 2.6 * font,
+            char_width: 0.52 * font,
+            height_scale: 1.25 * width / Style::SCREEN.width,
+            stroke: 0.6,
+        }
+    }
+}
 
 /// A polyline of data points; NaN points break it.
 pub struct Line {
@@ -41,6 +145,35 @@ pub struct Shape {
     pub color: &'static str,
     /// Closed and filled (an outline) or open (a bar).
     pub closed: bool,
+    /// Stroke width (1 on screen).
+    pub width: f64,
+}
+
+/// A filled marker at a data point (start and end of a path), not in the legend.
+pub struct Dot {
+    /// Where, in data units.
+    pub at: (f64, f64),
+    /// Its shape.
+    pub kind: DotKind,
+    /// SVG colour.
+    pub color: &'static str,
+}
+
+/// The shape of a [`Dot`].
+#[derive(Clone, Copy)]
+pub enum DotKind {
+    /// A disc (a start).
+    Circle,
+    /// A square (an end).
+    Square,
+}
+
+/// A text at a data point (drawn up and to the right of it, on a white halo).
+pub struct Label {
+    /// Where, in data units.
+    pub at: (f64, f64),
+    /// The text.
+    pub text: String,
 }
 
 /// One plot area with its own y axis.
@@ -58,6 +191,10 @@ pub struct Panel {
     pub equal_aspect: bool,
     /// Text in the top-left corner.
     pub note: Option<String>,
+    /// Markers at data points, drawn over the lines.
+    pub dots: Vec<Dot>,
+    /// Texts at data points, drawn over everything.
+    pub labels: Vec<Label>,
     /// Height of the plot area, px.
     pub height: f64,
 }
@@ -232,38 +369,54 @@ impl Frame {
     }
 }
 
-fn svg_open(out: &mut String, height: f64) {
+fn svg_open(out: &mut String, style: &Style, height: f64) {
+    let (width, font) = (style.width, style.font);
+    let size = match style.print_width_m {
+        // Physical size for print: the viewBox is in pt, so font-size 8 is 8 pt.
+        Some(width_m) => format!(
+            "width=\"{:.2}mm\" height=\"{:.2}mm\"",
+            width_m * MM_PER_M,
+            height / width * width_m * MM_PER_M
+        ),
+        None => format!("width=\"{width}\" height=\"{height}\""),
+    };
     let _ = writeln!(
         out,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{WIDTH}\" height=\"{height}\" \
-         viewBox=\"0 0 {WIDTH} {height}\" font-family=\"sans-serif\" font-size=\"12\">"
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" {size} \
+         viewBox=\"0 0 {width} {height}\" font-family=\"sans-serif\" font-size=\"{font}\">"
     );
     let _ = writeln!(
         out,
-        "<rect width=\"{WIDTH}\" height=\"{height}\" fill=\"white\"/>"
+        "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>"
     );
 }
 
-fn title(out: &mut String, text: &str) {
+fn title(out: &mut String, style: &Style, text: &str) {
     let _ = writeln!(
         out,
-        "<text x=\"{}\" y=\"26\" text-anchor=\"middle\" font-size=\"16\">{}</text>",
-        WIDTH / 2.0,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"{}\">{}</text>",
+        style.width / 2.0,
+        style.title_baseline,
+        style.title_font,
         escape(text)
     );
 }
 
-/// A figure that only says why there is nothing to plot.
-pub fn message_figure(title_text: &str, message: &str) -> String {
-    let height = 240.0;
+/// A figure that only says why there is nothing to plot, in `style` (no title when
+/// `title_text` is empty).
+pub fn message_figure(style: &Style, title_text: &str, message: &str) -> String {
+    let height = 240.0 * style.height_scale;
     let mut out = String::new();
-    svg_open(&mut out, height);
-    title(&mut out, title_text);
+    svg_open(&mut out, style, height);
+    if !title_text.is_empty() {
+        title(&mut out, style, title_text);
+    }
     let _ = writeln!(
         out,
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"14\" fill=\"#555\">{}</text>",
-        WIDTH / 2.0,
-        height / 2.0 + 10.0,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"{}\" fill=\"#555\">{}</text>",
+        style.width / 2.0,
+        height / 2.0 + 10.0 * style.height_scale,
+        style.font * 14.0 / 12.0,
         escape(message)
     );
     out.push_str("</svg>\n");
@@ -271,21 +424,33 @@ pub fn message_figure(title_text: &str, message: &str) -> String {
 }
 
 impl Figure {
-    /// The figure as an SVG document.
+    /// The figure as an SVG document, for the screen.
     pub fn to_svg(&self) -> String {
-        let plot_width = WIDTH - LEFT - RIGHT;
+        self.to_svg_with(&Style::SCREEN)
+    }
+
+    /// The figure as an SVG document in `style`; an empty title is left out (and its space).
+    pub fn to_svg_with(&self, style: &Style) -> String {
+        let plot_width = style.width - style.left - style.right;
         let heights: Vec<f64> = self
             .panels
             .iter()
-            .map(|p| p.plot_height(plot_width))
+            .map(|p| p.plot_height(plot_width, style.height_scale))
             .collect();
-        let total_height = TOP
+        let top_margin = if self.title.is_empty() {
+            style.top_untitled
+        } else {
+            style.top
+        };
+        let total_height = top_margin
             + heights.iter().sum::<f64>()
-            + GAP * (self.panels.len().saturating_sub(1)) as f64
-            + BOTTOM;
+            + style.gap * (self.panels.len().saturating_sub(1)) as f64
+            + style.bottom;
         let mut out = String::new();
-        svg_open(&mut out, total_height);
-        title(&mut out, &self.title);
+        svg_open(&mut out, style, total_height);
+        if !self.title.is_empty() {
+            title(&mut out, style, &self.title);
+        }
 
         // The panels share the x range.
         let shared_x = self
@@ -293,7 +458,7 @@ impl Figure {
             .iter()
             .map(|p| p.x_range())
             .fold(None, Range::union);
-        let mut top = TOP;
+        let mut top = top_margin;
         for (index, (panel, &height)) in self.panels.iter().zip(&heights).enumerate() {
             let last = index + 1 == self.panels.len();
             let area = Area {
@@ -302,8 +467,14 @@ impl Figure {
                 width: plot_width,
                 height,
             };
-            panel.render(&mut out, &area, shared_x, last.then_some(&*self.x_label));
-            top += height + GAP;
+            panel.render(
+                &mut out,
+                style,
+                &area,
+                shared_x,
+                last.then_some(&*self.x_label),
+            );
+            top += height + style.gap;
         }
         out.push_str("</svg>\n");
         out
@@ -326,20 +497,23 @@ impl Panel {
         Range::of(self.points().map(|p| p.1))
     }
 
-    /// Height of the plot area: `height`, or less for a map wider than tall (equal scale).
-    fn plot_height(&self, width: f64) -> f64 {
+    /// Height of the plot area: `height` (scaled), or less for a map wider than tall (equal
+    /// scale).
+    fn plot_height(&self, width: f64, scale: f64) -> f64 {
+        let height = self.height * scale;
         match (self.equal_aspect, self.x_range(), self.y_range()) {
             (true, Some(x), Some(y)) => {
                 let (x, y) = (x.padded(0.05), y.padded(0.05));
-                (width * y.span() / x.span()).clamp(0.45 * self.height, self.height)
+                (width * y.span() / x.span()).clamp(0.45 * height, height)
             }
-            _ => self.height,
+            _ => height,
         }
     }
 
     fn render(
         &self,
         out: &mut String,
+        style: &Style,
         area: &Area,
         shared_x: Option<Range>,
         x_label: Option<&str>,
@@ -350,17 +524,18 @@ impl Panel {
             width,
             height,
         } = *area;
+        let left = style.left;
         let (mut x, mut y) = match (shared_x, self.y_range()) {
             (Some(x), Some(y)) => (x, y),
             _ => {
-                axes_box(out, LEFT, top, width, height);
+                axes_box(out, left, top, width, height);
                 let _ = writeln!(
                     out,
                     "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" fill=\"#555\">no data</text>",
-                    LEFT + width / 2.0,
+                    left + width / 2.0,
                     top + height / 2.0
                 );
-                y_label(out, &self.y_label, top, height);
+                y_label(out, style, &self.y_label, top, height);
                 return;
             }
         };
@@ -377,7 +552,7 @@ impl Panel {
             y = y.padded(0.06);
         }
         let frame = Frame {
-            left: LEFT,
+            left,
             top,
             width,
             height,
@@ -386,11 +561,15 @@ impl Panel {
         };
 
         // Grid and tick labels.
-        let (x_ticks, x_step) = x.ticks(width / 90.0);
-        let (y_ticks, y_step) = y.ticks(height / 50.0);
+        let (x_ticks, x_step) = x.ticks(width / style.x_tick_spacing);
+        let (y_ticks, y_step) = y.ticks(height / style.y_tick_spacing);
         let (x_exponent, y_exponent) = (axis_exponent(x, x_step), axis_exponent(y, y_step));
         let (x_unit, y_unit) = (10f64.powi(x_exponent), 10f64.powi(y_exponent));
-        out.push_str("<g stroke=\"#e4e4e4\" stroke-width=\"1\">\n");
+        let _ = writeln!(
+            out,
+            "<g stroke=\"#e4e4e4\" stroke-width=\"{}\">",
+            style.stroke
+        );
         for &t in &x_ticks {
             let px = frame.px(t);
             let _ = writeln!(
@@ -403,19 +582,19 @@ impl Panel {
             let py = frame.py(t);
             let _ = writeln!(
                 out,
-                "<line x1=\"{LEFT:.2}\" y1=\"{py:.2}\" x2=\"{:.2}\" y2=\"{py:.2}\"/>",
-                LEFT + width
+                "<line x1=\"{left:.2}\" y1=\"{py:.2}\" x2=\"{:.2}\" y2=\"{py:.2}\"/>",
+                left + width
             );
         }
         out.push_str("</g>\n");
-        axes_box(out, LEFT, top, width, height);
+        axes_box(out, left, top, width, height);
         out.push_str("<g fill=\"#333\">\n");
         for &t in &x_ticks {
             let _ = writeln!(
                 out,
                 "<text x=\"{:.2}\" y=\"{:.2}\" text-anchor=\"middle\">{}</text>",
                 frame.px(t),
-                top + height + 16.0,
+                top + height + style.x_tick_below,
                 tick_label(t / x_unit, x_step / x_unit)
             );
         }
@@ -423,21 +602,21 @@ impl Panel {
             let _ = writeln!(
                 out,
                 "<text x=\"{:.2}\" y=\"{:.2}\" text-anchor=\"end\">{}</text>",
-                LEFT - 6.0,
-                frame.py(t) + 4.0,
+                left - style.y_tick_gap,
+                frame.py(t) + style.y_tick_drop,
                 tick_label(t / y_unit, y_step / y_unit)
             );
         }
         out.push_str("</g>\n");
         let y_text = format!("{}{}", self.y_label, exponent_suffix(y_exponent));
-        y_label(out, &y_text, top, height);
+        y_label(out, style, &y_text, top, height);
         if let Some(label) = x_label {
             let label = format!("{label}{}", exponent_suffix(x_exponent));
             let _ = writeln!(
                 out,
                 "<text x=\"{:.2}\" y=\"{:.2}\" text-anchor=\"middle\">{}</text>",
-                LEFT + width / 2.0,
-                top + height + 38.0,
+                left + width / 2.0,
+                top + height + style.x_label_below,
                 escape(&label)
             );
         }
@@ -445,22 +624,23 @@ impl Panel {
         // Data, clipped to the plot area.
         let _ = writeln!(
             out,
-            "<clipPath id=\"plot-{index}\"><rect x=\"{LEFT}\" y=\"{top}\" width=\"{width}\" \
+            "<clipPath id=\"plot-{index}\"><rect x=\"{left}\" y=\"{top}\" width=\"{width}\" \
              height=\"{height}\"/></clipPath>\n<g clip-path=\"url(#plot-{index})\">"
         );
         for shape in &self.shapes {
             let points = pixel_points(&frame, &shape.points, 0.0).join(" ");
+            let stroke = shape.width * style.stroke;
             if shape.closed {
                 let _ = writeln!(
                     out,
                     "<polygon points=\"{points}\" fill=\"{c}\" fill-opacity=\"0.12\" stroke=\"{c}\" \
-                     stroke-width=\"1\"/>",
+                     stroke-width=\"{stroke}\"/>",
                     c = shape.color
                 );
             } else {
                 let _ = writeln!(
                     out,
-                    "<polyline points=\"{points}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1\"/>",
+                    "<polyline points=\"{points}\" fill=\"none\" stroke=\"{}\" stroke-width=\"{stroke}\"/>",
                     shape.color
                 );
             }
@@ -481,7 +661,7 @@ impl Panel {
                      stroke-linejoin=\"round\"{dash}/>",
                     pixel_points(&frame, run, MIN_SEGMENT).join(" "),
                     line.color,
-                    line.width
+                    line.width * style.stroke
                 );
             }
         }
@@ -493,34 +673,77 @@ impl Panel {
                  stroke-dasharray=\"3 3\"/>\n<text x=\"{:.2}\" y=\"{:.2}\" fill=\"#c00\" \
                  text-anchor=\"end\">{}</text>",
                 top + height,
-                px - 4.0,
-                top + 14.0,
+                px - style.y_tick_drop,
+                top + style.x_tick_below - 2.0 * style.stroke,
                 escape(label)
             );
         }
+        for dot in &self.dots {
+            let (px, py) = (frame.px(dot.at.0), frame.py(dot.at.1));
+            let r = 0.4 * style.font;
+            let body = match dot.kind {
+                DotKind::Circle => format!("<circle cx=\"{px:.2}\" cy=\"{py:.2}\" r=\"{r:.2}\""),
+                DotKind::Square => format!(
+                    "<rect x=\"{:.2}\" y=\"{:.2}\" width=\"{:.2}\" height=\"{:.2}\"",
+                    px - r,
+                    py - r,
+                    2.0 * r,
+                    2.0 * r
+                ),
+            };
+            let _ = writeln!(
+                out,
+                "{body} fill=\"{}\" stroke=\"white\" stroke-width=\"{}\"/>",
+                dot.color, style.stroke
+            );
+        }
         out.push_str("</g>\n");
+        for label in &self.labels {
+            // Right of the point, or left of it where the text would leave the plot area; a
+            // white halo under the text keeps it readable over lines and outlines.
+            let (px, py) = (frame.px(label.at.0), frame.py(label.at.1));
+            let offset = 0.5 * style.font;
+            let text_width = style.char_width * style.label_font / style.font
+                * label.text.chars().count() as f64;
+            let (x, anchor) = if px + offset + text_width > left + width {
+                (px - offset, "end")
+            } else {
+                (px + offset, "start")
+            };
+            let _ = writeln!(
+                out,
+                "<text x=\"{x:.2}\" y=\"{:.2}\" font-size=\"{}\" text-anchor=\"{anchor}\" \
+                 fill=\"#222\" stroke=\"white\" stroke-width=\"{}\" paint-order=\"stroke\">{}</text>",
+                (py - offset).max(top + style.label_font),
+                style.label_font,
+                2.5 * style.stroke,
+                escape(&label.text)
+            );
+        }
         if let Some(note) = &self.note {
             let _ = writeln!(
                 out,
                 "<text x=\"{:.2}\" y=\"{:.2}\" fill=\"#555\">{}</text>",
-                LEFT + 8.0,
-                top + 16.0,
+                left + style.y_tick_gap + 2.0 * style.stroke,
+                top + style.x_tick_below,
                 escape(note)
             );
         }
-        self.legend(out, top, width);
+        self.legend(out, style, top, width);
     }
 
     /// The legend: one row above the plot area, right-aligned, so it never hides data.
-    fn legend(&self, out: &mut String, top: f64, width: f64) {
+    fn legend(&self, out: &mut String, style: &Style, top: f64, width: f64) {
         let entries: Vec<(&str, &Line)> = self
             .lines
             .iter()
             .filter_map(|l| l.label.as_deref().map(|label| (label, l)))
             .collect();
-        let entry_width = |label: &str| 34.0 + 6.5 * label.chars().count() as f64;
-        let mut x = LEFT + width - entries.iter().map(|(l, _)| entry_width(l)).sum::<f64>();
-        let y = top - 8.0;
+        let entry_width =
+            |label: &str| style.legend_pad + style.char_width * label.chars().count() as f64;
+        let mut x = style.left + width - entries.iter().map(|(l, _)| entry_width(l)).sum::<f64>();
+        let y = top - 2.0 * style.y_tick_drop;
+        let sample = style.legend_pad - 12.0 * style.font / Style::SCREEN.font;
         for (label, line) in entries {
             let dash = if line.dashed {
                 " stroke-dasharray=\"6 4\""
@@ -530,13 +753,14 @@ impl Panel {
             let _ = writeln!(
                 out,
                 "<line x1=\"{:.2}\" y1=\"{:.2}\" x2=\"{:.2}\" y2=\"{:.2}\" stroke=\"{}\" \
-                 stroke-width=\"2\"{dash}/>\n<text x=\"{:.2}\" y=\"{y:.2}\">{}</text>",
+                 stroke-width=\"{}\"{dash}/>\n<text x=\"{:.2}\" y=\"{y:.2}\">{}</text>",
                 x,
-                y - 4.0,
-                x + 22.0,
-                y - 4.0,
+                y - style.y_tick_drop,
+                x + sample,
+                y - style.y_tick_drop,
                 line.color,
-                x + 27.0,
+                2.0 * style.stroke,
+                x + sample + style.y_tick_gap - style.stroke,
                 escape(label)
             );
             x += entry_width(label);
@@ -552,8 +776,8 @@ fn axes_box(out: &mut String, left: f64, top: f64, width: f64, height: f64) {
     );
 }
 
-fn y_label(out: &mut String, text: &str, top: f64, height: f64) {
-    let (x, y) = (20.0, top + height / 2.0);
+fn y_label(out: &mut String, style: &Style, text: &str, top: f64, height: f64) {
+    let (x, y) = (style.y_label_x, top + height / 2.0);
     let _ = writeln!(
         out,
         "<text x=\"{x}\" y=\"{y:.2}\" text-anchor=\"middle\" transform=\"rotate(-90 {x} {y:.2})\">{}</text>",

@@ -233,6 +233,14 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
         "must be > 0 Hz",
         |v| v > 0.0,
     )?;
+    if let Some(width) = scenario.output.figure_width {
+        check(
+            "output.figure_width",
+            width,
+            "must be in [0.02, 1] m (0.0889 m = 3.5 in is one IEEE column)",
+            |v| (0.02..=1.0).contains(&v),
+        )?;
+    }
     let ticks_per_sample = 1.0 / (rate * dt);
     let record_every = ticks_per_sample.round().max(1.0);
     if (ticks_per_sample - record_every).abs() > 1e-6 * ticks_per_sample {

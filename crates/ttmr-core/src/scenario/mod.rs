@@ -273,6 +273,13 @@ pub struct OutputSpec {
     /// Whether `ttmr run` also writes `trajectory.parquet` (default false).
     #[serde(skip_serializing_if = "is_false")]
     pub parquet: bool,
+    /// Width of the figures for print, m (0.0889 m = 3.5 in, one IEEE column; 8 pt text at that
+    /// width); None: 820 px screen figures.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub figure_width: Option<f64>,
+    /// Whether the figures carry the scenario's name as a title (default true).
+    #[serde(skip_serializing_if = "is_true")]
+    pub figure_title: bool,
 }
 
 /// Whether a flag is at its default, false (it is then left out of written scenarios).
@@ -293,6 +300,8 @@ impl Default for OutputSpec {
             replay: true,
             mcap: false,
             parquet: false,
+            figure_width: None,
+            figure_title: true,
         }
     }
 }

@@ -1,0 +1,202 @@
+//! The SVG figures of `ttmr run` (docs/scenario.md#output-files): outlines thinned by distance so
+//! they do not overlap, start and end markers, time labels, the headings-and-hitch figure with a
+//! panel per trailer, and print figures (`[output] figure_width`, `figure_title`).
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use support::{assert_success, read, stderr, temp_dir, ttmr};
+
+fn scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name)
+}
+
+fn run(dir: &Path, name: &str, sets: &[&str]) {
+    let mut command = ttmr();
+    command.arg("run").arg(scenario(name)).arg("--out").arg(dir);
+    for set in sets {
+        command.arg("--set").arg(set);
+    }
+    assert_success(&command.output().unwrap());
+}
+
+/// The value of attribute `name` in an SVG element's text.
+fn attribute<'a>(element: &'a str, name: &str) -> Option<&'a str> {
+    let start = element.find(&format!(" {name}=\""))? + name.len() + 3;
+    let end = start + element[start..].find('"')?;
+    Some(&element[start..end])
+}
+
+/// Every element `<tag …>` of a document, as its text up to `>`.
+fn elements<'a>(svg: &'a str, tag: &str) -> Vec<&'a str> {
+    svg.match_indices(&format!("<{tag} "))
+        .map(|(at, _)| &svg[at..at + svg[at..].find('>').unwrap()])
+        .collect()
+}
+
+/// The bounding box (x_lo, y_lo, x_hi, y_hi), px, of a polygon element.
+fn bounding_box(polygon: &str) -> (f64, f64, f64, f64) {
+    let points: Vec<(f64, f64)> = attribute(polygon, "points")
+        .unwrap()
+        .split(' ')
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect();
+    points.iter().fold(
+        (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |b, p| (b.0.min(p.0), b.1.min(p.1), b.2.max(p.0), b.3.max(p.1)),
+    )
+}
+
+fn overlap(a: (f64, f64, f64, f64), b: (f64, f64, f64, f64)) -> bool {
+    a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+}
+
+#[test]
+fn reversing_outlines_do_not_overlap_and_carry_their_times() {
+    let dir = temp_dir("figures", "reverse");
+    run(&dir, "reverse.toml", &[]);
+    let svg = read(dir.join("path.svg"));
+    let polygons = elements(&svg, "polygon");
+    let robots: Vec<_> = polygons
+        .iter()
+        .filter(|p| attribute(p, "stroke") == Some("#1f5fbf"))
+        .map(|p| bounding_box(p))
+        .collect();
+    let trailers: Vec<_> = polygons
+        .iter()
+        .filter(|p| attribute(p, "stroke") == Some("#d9731a"))
+        .map(|p| bounding_box(p))
+        .collect();
+    assert_eq!(robots.len(), trailers.len());
+    assert!((3..=9).contains(&robots.len()), "{} outlines", robots.len());
+    // With outlines every 5 s (the old figure), the robot at t = 0 lay on the trailer at 5 s.
+    for k in 1..robots.len() {
+        for (a, b) in [
+            (robots[k - 1], robots[k]),
+            (robots[k - 1], trailers[k]),
+            (trailers[k - 1], robots[k]),
+            (trailers[k - 1], trailers[k]),
+        ] {
+            assert!(!overlap(a, b), "outlines {} and {k} overlap", k - 1);
+        }
+    }
+    // One time label per outline, from 0 s to the end of the run (30 s).
+    let labels: Vec<&str> = svg
+        .match_indices("paint-order=\"stroke\">")
+        .map(|(at, m)| {
+            let text = &svg[at + m.len()..];
+            &text[..text.find('<').unwrap()]
+        })
+        .collect();
+    assert_eq!(labels.len(), robots.len(), "{labels:?}");
+    assert_eq!(labels.first(), Some(&"0 s"));
+    assert_eq!(labels.last(), Some(&"30 s"));
+    // Start (disc) and end (square) of q and of n.
+    assert_eq!(elements(&svg, "circle").len(), 2);
+    let ends = elements(&svg, "rect")
+        .into_iter()
+        .filter(|r| attribute(r, "stroke") == Some("white"))
+        .count();
+    assert_eq!(ends, 2);
+    assert!(svg.contains("outline every ") && svg.contains("● start ■ end"));
+}
+
+#[test]
+fn the_hitch_figure_has_the_headings_and_a_panel_per_trailer() {
+    let dir = temp_dir("figures", "hitch");
+    run(&dir, "paper-sharp-turns.toml", &["stop.t_end=5"]);
+    let single = read(dir.join("hitch_angle.svg"));
+    for text in [
+        "θ_q (robot)",
+        "θ_n (trailer)",
+        "Δθ = θ_n − θ_q",
+        "hitch angle Δθ [deg]",
+    ] {
+        assert!(single.contains(text), "{text} missing");
+    }
+    assert_eq!(elements(&single, "clipPath").len(), 2);
+
+    run(&dir, "chain-reverse.toml", &["stop.t_end=5"]);
+    let chain = read(dir.join("hitch_angle.svg"));
+    for text in [
+        "θ_q (robot)",
+        "θ_n1 (trailer 1)",
+        "θ_n2 (trailer 2)",
+        "Δθ_1 [deg]",
+        "Δθ_2 [deg]",
+        "Δθ_2 = θ_n2 − θ_n1",
+    ] {
+        assert!(chain.contains(text), "{text} missing");
+    }
+    assert_eq!(elements(&chain, "clipPath").len(), 3);
+}
+
+#[test]
+fn print_figures_are_one_column_wide_with_text_of_at_least_8_pt() {
+    let dir = temp_dir("figures", "print");
+    run(&dir, "paper-sharp-turns.toml", &["stop.t_end=20"]);
+    assert!(read(dir.join("path.svg")).contains("paper-sharp-turns: path"));
+    run(
+        &dir,
+        "paper-sharp-turns.toml",
+        &[
+            "stop.t_end=20",
+            "output.figure_width=0.0889",
+            "output.figure_title=false",
+        ],
+    );
+    for file in [
+        "path.svg",
+        "hitch_angle.svg",
+        "swivel_disturbance.svg",
+        "torques.svg",
+    ] {
+        let svg = read(dir.join(file));
+        let root = elements(&svg, "svg")[0];
+        assert_eq!(attribute(root, "width"), Some("88.90mm"), "{file}");
+        let view_width: f64 = attribute(root, "viewBox")
+            .unwrap()
+            .split(' ')
+            .nth(2)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((view_width - 252.0).abs() < 1e-9, "{file}: {view_width} pt");
+        // Every text size, in pt (the viewBox is in pt), is at least 8.
+        let sizes: Vec<f64> = svg
+            .match_indices("font-size=\"")
+            .map(|(at, m)| {
+                let rest = &svg[at + m.len()..];
+                rest[..rest.find('"').unwrap()].parse().unwrap()
+            })
+            .collect();
+        assert!(!sizes.is_empty());
+        assert!(sizes.iter().all(|&s| s >= 8.0), "{file}: {sizes:?}");
+        assert!(!svg.contains("paper-sharp-turns"), "{file} has a title");
+    }
+
+    let output = ttmr()
+        .arg("run")
+        .arg(scenario("paper-sharp-turns.toml"))
+        .arg("--out")
+        .arg(&*dir)
+        .args(["--set", "output.figure_width=3.5"])
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    let message = stderr(&output);
+    assert!(
+        message.contains("output.figure_width = 3.5: must be in [0.02, 1] m"),
+        "{message}"
+    );
+}
