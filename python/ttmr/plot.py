@@ -281,7 +281,7 @@ def replay(
 def animate(
     result: Result,
     path: str | os.PathLike[str] | None = None,
-    fps: float = 20.0,
+    fps: int = 20,
     speed: float = 1.0,
     dpi: float = 100.0,
 ) -> FuncAnimation:
@@ -289,9 +289,12 @@ def animate(
     now, and the vehicle (outlines, wheels, drawbars, casters from :meth:`ttmr.Model.outlines`)
     at times ``speed / fps`` apart, with the time in the title. Saved to ``path`` if given:
     ``.gif`` through Pillow, ``.mp4`` through ffmpeg (where installed). In a notebook, show it
-    with ``IPython.display.HTML(anim.to_jshtml())``."""
-    if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
-        raise ValueError(f"fps = {fps} and speed = {speed} must be finite and > 0")
+    with ``IPython.display.HTML(anim.to_jshtml())``. ``fps`` is a whole number of frames per
+    second (as GIF and MP4 writers take it)."""
+    if isinstance(fps, bool) or not isinstance(fps, int) or fps < 1:
+        raise ValueError(f"fps = {fps!r} must be a whole number >= 1")
+    if not (speed > 0 and math.isfinite(speed)):
+        raise ValueError(f"speed = {speed} must be finite and > 0")
     plt = _pyplot()
     from matplotlib.animation import FuncAnimation
 

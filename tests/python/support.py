@@ -28,3 +28,23 @@ def cli_binary() -> Path | None:
         if candidate.is_file():
             return candidate
     return None
+
+
+# A four-run sweep of 0.5 s runs: one jackknifes (a 0.01 rad limit), two fail (a negative mass).
+JACKKNIFE_SWEEP = """
+seed = 3
+[scenario.vehicle]
+preset = "paper-fixed-casters"
+[scenario.reference]
+type = "circle"
+radius = 5.0
+speed = 0.5
+[scenario.stop]
+t_end = 0.5
+[[vary]]
+key = "stop.jackknife_angle"
+values = [1.5, 0.01]
+[[vary]]
+key = "vehicle.robot.body_mass"
+values = [50.0, -5.0]
+"""

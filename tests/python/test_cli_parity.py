@@ -13,7 +13,7 @@ import pytest
 
 import ttmr
 
-from support import SCENARIOS, cli_binary, short
+from support import JACKKNIFE_SWEEP, SCENARIOS, cli_binary, short
 
 
 @pytest.fixture(scope="module")
@@ -109,25 +109,6 @@ def test_scenario_error_message_is_the_clis(cli: Path, paper_circle_text: str, t
     with pytest.raises(ttmr.ScenarioError) as caught:
         ttmr.Scenario.from_file(bad)
     assert f"error: {caught.value}" in done.stderr
-
-
-JACKKNIFE_SWEEP = """
-seed = 3
-[scenario.vehicle]
-preset = "paper-fixed-casters"
-[scenario.reference]
-type = "circle"
-radius = 5.0
-speed = 0.5
-[scenario.stop]
-t_end = 0.5
-[[vary]]
-key = "stop.jackknife_angle"
-values = [1.5, 0.01]
-[[vary]]
-key = "vehicle.robot.body_mass"
-values = [50.0, -5.0]
-"""
 
 
 def test_sweep_table_is_the_cli_runs_csv_with_its_jackknifed_column(cli: Path, tmp_path: Path) -> None:

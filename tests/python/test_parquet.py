@@ -10,29 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support import SCENARIOS, cli_binary
+from support import JACKKNIFE_SWEEP, SCENARIOS, cli_binary
 
 pandas = pytest.importorskip("pandas")
 pyarrow_parquet = pytest.importorskip("pyarrow.parquet")
 
-# A sweep with every kind of column: an integer key, a float key, a string key, a bool key, a
-# failed run (error text, null metrics), a jackknifed run and one that is not.
-SWEEP = """
-seed = 3
-[scenario.vehicle]
-preset = "paper-fixed-casters"
-[scenario.reference]
-type = "circle"
-radius = 5.0
-speed = 0.5
-[scenario.stop]
-t_end = 0.5
-[[vary]]
-key = "stop.jackknife_angle"
-values = [1.5, 0.01]
-[[vary]]
-key = "vehicle.robot.body_mass"
-values = [50.0, -5.0]
+# The jackknife sweep (a jackknifed run, two failed runs: error text, null metrics) with a key of
+# every other kind: an integer, a string and a bool.
+SWEEP = JACKKNIFE_SWEEP + """
 [[vary]]
 key = "output.max_samples"
 values = [100000]

@@ -100,3 +100,7 @@ def test_animate_makes_a_gif_of_the_expected_frames(result, tmp_path):
     plt.close(animation._fig)
     with pytest.raises(ValueError, match="fps"):
         plot.animate(result, fps=0)
+    with pytest.raises(ValueError, match="fps"):
+        plot.animate(result, fps=2.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="speed"):
+        plot.animate(result, speed=float("nan"))
