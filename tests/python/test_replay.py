@@ -195,3 +195,27 @@ def test_the_jackknife_is_marked(tmp_path: Path, browser: Browser) -> None:
     shots = Path(os.environ.get("TTMR_SCREENSHOTS", tmp_path))
     browser.screenshot(shots / "open-loop-jackknife.png")
     assert browser.console_errors() == []
+
+
+def test_the_reversing_manoeuvre_is_drawn_pose_by_pose(tmp_path: Path, browser: Browser) -> None:
+    """reverse.toml, where path.svg once stacked seven outlines: in the follow view the page draws
+    one pose at a time, and the trailer drawn mid-manoeuvre is the core's at that CSV row."""
+    out = _run("reverse.toml", tmp_path / "reverse")
+    _open(browser, out / "replay.html")
+    columns = _csv(out / "trajectory.csv")
+    model = ttmr.Model(ttmr.Scenario.from_file(SCENARIOS / "reverse.toml"))
+    browser.evaluate("window.ttmrReplay.setView('follow')")
+    shots = Path(os.environ.get("TTMR_SCREENSHOTS", tmp_path))
+    shots.mkdir(parents=True, exist_ok=True)
+    for when in (4.0, 15.0):
+        state = browser.evaluate(f"window.ttmrReplay.seek({when})")
+        row = state["row"]
+        # Backing up: the robot drives with v_q < 0 and the trailer leads the way.
+        assert columns["v_q"][row] < 0
+        expected = model.outlines([columns[n][row] for n in model.state_names])
+        np.testing.assert_allclose(
+            _shape(state, "trailer 1"), expected["trailers"][0], atol=ROUNDING + 1e-12, rtol=0
+        )
+        assert sum(s["part"] == "robot" for s in state["drawn"]) == 1
+        browser.screenshot(shots / f"reverse-follow-t{when:04.1f}.png")
+    assert browser.console_errors() == []
