@@ -5,6 +5,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# The tests build the same code with 16 codegen units, no LTO and no debug info. Nothing they
+# check depends on those settings (Rust never contracts or reorders floating-point operations
+# without being asked), and the build is much faster. `cargo build --release`, the benches and
+# an installed wheel keep the tuned profile of Cargo.toml. Set the variables to override.
+export CARGO_PROFILE_RELEASE_CODEGEN_UNITS="${CARGO_PROFILE_RELEASE_CODEGEN_UNITS:-16}"
+export CARGO_PROFILE_RELEASE_LTO="${CARGO_PROFILE_RELEASE_LTO:-false}"
+export CARGO_PROFILE_RELEASE_DEBUG="${CARGO_PROFILE_RELEASE_DEBUG:-false}"
+
 echo "== module graph of ttmr-core (no cycle, no import through lib.rs)"
 python3 tools/arch/modules.py > /dev/null || python3 tools/arch/modules.py
 echo "== cargo fmt --check"
