@@ -149,7 +149,10 @@ fn scene(record: &Record, model: &Model, state: &[f64], t0: f64) -> Option<Value
     let frames = frames(model, state);
     let at = |name: &str| frames.iter().find(|f| f.name == name);
     let in_frame = |name: &str, points: &[Vector2<f64>]| -> Vec<Vector2<f64>> {
-        let f = at(name).expect("every body has a frame");
+        // `frames` names every body of this sketch; a name it lacks draws nothing.
+        let Some(f) = at(name) else {
+            return Vec::new();
+        };
         points
             .iter()
             .map(|&p| local(p, f.position, f.heading))

@@ -158,8 +158,9 @@ fn path_figure(record: &Record, model: &Model, options: &Options) -> Figure {
         });
     }
     let paths: Vec<&[(f64, f64)]> = bodies.iter().map(|b| &b.1[..]).collect();
-    if let Some(spacing) = snapshot_spacing(record, model, &paths) {
-        let rows = snapshot_rows(&travel(&paths), spacing);
+    let travelled = travel(&paths);
+    if let Some(spacing) = snapshot_spacing(record, model, &travelled) {
+        let rows = snapshot_rows(&travelled, spacing);
         let (shapes, labels) = snapshots(record, model, &rows);
         panel.shapes = shapes;
         panel.labels = labels;
@@ -197,8 +198,9 @@ fn travel(paths: &[&[(f64, f64)]]) -> Vec<f64> {
 
 /// The travel between two outlines: a vehicle length (times [`SNAPSHOT_SPACING`]), or more so
 /// that about [`SNAPSHOTS`] outlines are drawn. None when nothing moved.
-fn snapshot_spacing(record: &Record, model: &Model, paths: &[&[(f64, f64)]]) -> Option<f64> {
-    let total = *travel(paths).last()?;
+/// `travelled` is [`travel`] of the bodies' paths.
+fn snapshot_spacing(record: &Record, model: &Model, travelled: &[f64]) -> Option<f64> {
+    let total = *travelled.last()?;
     let length = sketch_at(record, model, 0).map_or(0.0, |sketch| {
         let points: Vec<Vector2<f64>> = sketch_points(&sketch);
         let (lo, hi) = points.iter().fold(
