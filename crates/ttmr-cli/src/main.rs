@@ -3,6 +3,7 @@
 //! into runs.csv (see docs/sweep.md).
 
 mod error;
+mod export;
 mod fit;
 mod foxglove;
 mod input;
@@ -23,6 +24,7 @@ use std::process::ExitCode;
 
 use clap::builder::PossibleValuesParser;
 use clap::{Parser, Subcommand};
+use ttmr_core::scenario::{FigureFormat, FigureFormats};
 use ttmr_core::{Scenario, Simulation, Vehicle};
 
 use crate::error::CliError;
@@ -57,6 +59,11 @@ enum Command {
         /// Also write trajectory.parquet (as `[output] parquet = true` does).
         #[arg(long)]
         parquet: bool,
+        /// The figure files to write, e.g. `--figures svg,pdf,png` (instead of `[output]
+        /// figures`; PNG at `[output] figure_dpi`).
+        #[arg(long, value_name = "FORMATS", value_delimiter = ',',
+              value_parser = PossibleValuesParser::new(["svg", "pdf", "png"]))]
+        figures: Option<Vec<String>>,
     },
     /// Run every run of a sweep file in parallel; write runs.csv (one row per run) and sweep.json.
     Sweep {
@@ -129,12 +136,19 @@ fn main() -> ExitCode {
             overrides,
             mcap,
             parquet,
-        } => run(
-            &scenario,
-            out.as_deref(),
-            &overrides,
-            Extras { mcap, parquet },
-        ),
+            figures,
+        } => figure_formats(figures).and_then(|figures| {
+            run(
+                &scenario,
+                out.as_deref(),
+                &overrides,
+                Extras {
+                    mcap,
+                    parquet,
+                    figures,
+                },
+            )
+        }),
         Command::Sweep {
             sweep,
             out,
@@ -221,6 +235,26 @@ struct Extras {
     mcap: bool,
     /// `--parquet`: trajectory.parquet.
     parquet: bool,
+    /// `--figures`: the figure formats instead of `[output] figures`.
+    figures: Option<FigureFormats>,
+}
+
+/// The formats of `--figures svg,pdf` (clap has checked each name); a format given twice is a
+/// usage error.
+fn figure_formats(names: Option<Vec<String>>) -> Result<Option<FigureFormats>, CliError> {
+    let Some(names) = names else {
+        return Ok(None);
+    };
+    let formats: Vec<FigureFormat> = FigureFormat::ALL
+        .into_iter()
+        .flat_map(|format| {
+            let count = names.iter().filter(|n| *n == format.extension()).count();
+            std::iter::repeat_n(format, count)
+        })
+        .collect();
+    FigureFormats::of(&formats)
+        .map(Some)
+        .map_err(|message| ttmr_core::Error::scenario(format!("--figures: {message}")).into())
 }
 
 /// `ttmr run`.
@@ -235,6 +269,8 @@ fn run(
         simulation,
         source,
     } = load(path, overrides)?;
+    let figure_formats = flags.figures.unwrap_or(scenario.output.figures);
+    export::check_available(figure_formats)?;
     let name = scenario.name.clone().unwrap_or_else(|| "scenario".into());
     let dir = match out {
         Some(dir) => dir.to_path_buf(),
@@ -255,9 +291,12 @@ fn run(
         output::write_csv(&record, w)
     })?;
     let figure_options = plot::Options::of(&scenario.output);
-    for (file, svg) in plot::figures(&record, simulation.model(), &figure_options) {
-        write_atomic(&dir.join(file), |w| w.write_all(svg.as_bytes()))?;
-    }
+    export::write_figures(
+        &dir,
+        &plot::figures(&record, simulation.model(), &figure_options),
+        figure_formats,
+        scenario.output.figure_dpi,
+    )?;
     let resolved = resolved_text(&scenario, &simulation, &source)?;
     write_atomic(&dir.join(replay::SCENARIO_FILE), |w| {
         w.write_all(resolved.as_bytes())

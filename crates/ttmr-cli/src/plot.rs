@@ -37,17 +37,14 @@ impl Options {
     }
 }
 
-/// The SVG figures of a run as (file name, document), in a fixed order.
+/// The SVG figures of a run as (file stem, document), in a fixed order.
 pub fn figures(record: &Record, model: &Model, options: &Options) -> Vec<(&'static str, String)> {
     let svg = |figure: Figure| figure.to_svg_with(&options.style);
     vec![
-        ("path.svg", svg(path_figure(record, model, options))),
-        ("hitch_angle.svg", svg(hitch_angle_figure(record, options))),
-        (
-            "swivel_disturbance.svg",
-            svg(swivel_figure(record, options)),
-        ),
-        ("torques.svg", torque_figure(record, options)),
+        ("path", svg(path_figure(record, model, options))),
+        ("hitch_angle", svg(hitch_angle_figure(record, options))),
+        ("swivel_disturbance", svg(swivel_figure(record, options))),
+        ("torques", torque_figure(record, options)),
     ]
 }
 
@@ -268,7 +265,7 @@ fn sketch_points(sketch: &Sketch) -> Vec<Vector2<f64>> {
 }
 
 /// The vehicle's [`Sketch`] (outlines, wheels, drawbars, casters) at each of `rows`, and a time
-/// label beside the robot's q at each.
+/// label beside the whole sketch at each.
 fn snapshots(record: &Record, model: &Model, rows: &[usize]) -> (Vec<Shape>, Vec<Label>) {
     let t = column(record, "t");
     let (x_q, y_q) = (column(record, "x_q"), column(record, "y_q"));
@@ -284,6 +281,7 @@ fn snapshots(record: &Record, model: &Model, rows: &[usize]) -> (Vec<Shape>, Vec
         let Some(sketch) = sketch_at(record, model, row) else {
             continue;
         };
+        let first_shape = shapes.len();
         shapes.push(polyline(&sketch.robot, ROBOT, true, 1.0));
         for wheel in &sketch.driving_wheels {
             shapes.push(polyline(wheel, WHEEL, false, 1.6));
@@ -305,9 +303,17 @@ fn snapshots(record: &Record, model: &Model, rows: &[usize]) -> (Vec<Shape>, Vec
             }
         }
         if let (Some(&t), Some(&x), Some(&y)) = (t.get(row), x_q.get(row), y_q.get(row)) {
+            let around = shapes[first_shape..]
+                .iter()
+                .flat_map(|shape: &Shape| &shape.points)
+                .fold(None, |bounds: Option<[f64; 4]>, &(px, py)| {
+                    let [x0, y0, x1, y1] = bounds.unwrap_or([px, py, px, py]);
+                    Some([x0.min(px), y0.min(py), x1.max(px), y1.max(py)])
+                });
             labels.push(Label {
                 at: (x, y),
                 text: format!("{} s", time_label(t)),
+                around,
             });
         }
     }

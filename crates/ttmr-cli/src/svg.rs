@@ -168,12 +168,16 @@ pub enum DotKind {
     Square,
 }
 
-/// A text at a data point (drawn up and to the right of it, on a white halo).
+/// A text at a data point, on a white halo: beside the box of the thing it names, on the side
+/// where it covers the least of the drawing ([`Placer`]).
 pub struct Label {
     /// Where, in data units.
     pub at: (f64, f64),
     /// The text.
     pub text: String,
+    /// The box (x_min, y_min, x_max, y_max) in data units of what the label names (a vehicle
+    /// outline), which the text stays clear of; None: the point `at`.
+    pub around: Option<[f64; 4]>,
 }
 
 /// One plot area with its own y axis.
@@ -435,7 +439,7 @@ impl Figure {
         let heights: Vec<f64> = self
             .panels
             .iter()
-            .map(|p| p.plot_height(plot_width, style.height_scale))
+            .map(|p| p.plot_height(plot_width, style))
             .collect();
         let top_margin = if self.title.is_empty() {
             style.top_untitled
@@ -498,15 +502,26 @@ impl Panel {
     }
 
     /// Height of the plot area: `height` (scaled), or less for a map wider than tall (equal
-    /// scale).
-    fn plot_height(&self, width: f64, scale: f64) -> f64 {
-        let height = self.height * scale;
+    /// scale; with the band for its note).
+    fn plot_height(&self, width: f64, style: &Style) -> f64 {
+        let height = self.height * style.height_scale;
         match (self.equal_aspect, self.x_range(), self.y_range()) {
             (true, Some(x), Some(y)) => {
                 let (x, y) = (x.padded(0.05), y.padded(0.05));
-                (width * y.span() / x.span()).clamp(0.45 * height, height)
+                let band = self.note_band(style);
+                (width * y.span() / x.span() + band).clamp(0.45 * height, height)
             }
             _ => height,
+        }
+    }
+
+    /// A strip along the top of a map kept free of data for its note, px (0 without a note or
+    /// for a time plot, whose note stays in the corner).
+    fn note_band(&self, style: &Style) -> f64 {
+        if self.equal_aspect && self.note.is_some() {
+            style.x_tick_below + 0.6 * style.font
+        } else {
+            0.0
         }
     }
 
@@ -542,9 +557,11 @@ impl Panel {
         if self.equal_aspect {
             x = x.padded(0.05);
             y = y.padded(0.05);
-            let scale = (width / x.span()).min(height / y.span());
+            let band = self.note_band(style).min(0.5 * height);
+            let scale = (width / x.span()).min((height - band) / y.span());
             x = x.with_span(width / scale);
-            y = y.with_span(height / scale);
+            y = y.with_span((height - band) / scale);
+            y.hi += band / scale;
         } else {
             if x.span() <= 0.0 {
                 x = x.padded(0.05);
@@ -698,35 +715,57 @@ impl Panel {
             );
         }
         out.push_str("</g>\n");
-        for label in &self.labels {
-            // Right of the point, or left of it where the text would leave the plot area; a
-            // white halo under the text keeps it readable over lines and outlines.
-            let (px, py) = (frame.px(label.at.0), frame.py(label.at.1));
-            let offset = 0.5 * style.font;
-            let text_width = style.char_width * style.label_font / style.font
-                * label.text.chars().count() as f64;
-            let (x, anchor) = if px + offset + text_width > left + width {
-                (px - offset, "end")
-            } else {
-                (px + offset, "start")
-            };
+        // The note in the corner of the plot area with the least drawing under it, then each label
+        // on the side of its box with the least drawing (and no earlier text) under it.
+        let mut placer = Placer::new(&frame, self, style);
+        if let Some(note) = &self.note {
+            let pad = style.y_tick_gap + 2.0 * style.stroke;
+            let text_width = placer.text_width(note, style.font);
+            let (x_left, x_right) = (left + pad, left + width - pad - text_width);
+            let (y_top, y_bottom) = (
+                top + style.x_tick_below,
+                top + height - pad - 0.3 * style.font,
+            );
+            let corners = [
+                (x_left, y_top),
+                (x_right, y_top),
+                (x_left, y_bottom),
+                (x_right, y_bottom),
+            ];
+            let (x, y) = placer.place(&corners, text_width, style.font);
             let _ = writeln!(
                 out,
-                "<text x=\"{x:.2}\" y=\"{:.2}\" font-size=\"{}\" text-anchor=\"{anchor}\" \
+                "<text x=\"{x:.2}\" y=\"{y:.2}\" fill=\"#555\">{}</text>",
+                escape(note)
+            );
+        }
+        for label in &self.labels {
+            let text_width = placer.text_width(&label.text, style.label_font);
+            let [x0, y0, x1, y1] = label
+                .around
+                .unwrap_or([label.at.0, label.at.1, label.at.0, label.at.1]);
+            // In pixels: left, right, top, bottom of the box, and the gap kept from it.
+            let (bl, br) = (frame.px(x0), frame.px(x1));
+            let (bt, bb) = (frame.py(y1), frame.py(y0));
+            let gap = 0.35 * style.label_font;
+            let (ascent, descent) = (0.76 * style.label_font, 0.24 * style.label_font);
+            let centre_x = 0.5 * (bl + br) - 0.5 * text_width;
+            let middle_y = 0.5 * (bt + bb) + 0.5 * (ascent - descent);
+            // Baseline-left corners: above, below, right of, left of the box.
+            let candidates = [
+                (centre_x, bt - gap - descent),
+                (centre_x, bb + gap + ascent),
+                (br + gap, middle_y),
+                (bl - gap - text_width, middle_y),
+            ];
+            let (x, y) = placer.place(&candidates, text_width, style.label_font);
+            let _ = writeln!(
+                out,
+                "<text x=\"{x:.2}\" y=\"{y:.2}\" font-size=\"{}\" \
                  fill=\"#222\" stroke=\"white\" stroke-width=\"{}\" paint-order=\"stroke\">{}</text>",
-                (py - offset).max(top + style.label_font),
                 style.label_font,
                 2.5 * style.stroke,
                 escape(&label.text)
-            );
-        }
-        if let Some(note) = &self.note {
-            let _ = writeln!(
-                out,
-                "<text x=\"{:.2}\" y=\"{:.2}\" fill=\"#555\">{}</text>",
-                left + style.y_tick_gap + 2.0 * style.stroke,
-                top + style.x_tick_below,
-                escape(note)
             );
         }
         self.legend(out, style, top, width);
@@ -765,6 +804,105 @@ impl Panel {
             );
             x += entry_width(label);
         }
+    }
+}
+
+/// Chooses where texts go in a plot area: of a few candidate positions, the one whose box covers
+/// the fewest points of the drawing (outlines, lines, dots, sampled every [`Placer::SAMPLE`] px)
+/// and overlaps no text placed before; never outside the plot area if a candidate is inside.
+struct Placer {
+    /// Points of the drawing, px.
+    ink: Vec<(f64, f64)>,
+    /// Boxes (left, top, right, bottom) of the texts placed so far, px.
+    taken: Vec<[f64; 4]>,
+    /// The plot area (left, top, right, bottom), px.
+    area: [f64; 4],
+    /// Width of a character per unit of font size, px: wider than [`Style::char_width`] (which
+    /// sets the margins) so that the estimate holds for DejaVu Sans as well as Helvetica.
+    char_width: f64,
+}
+
+impl Placer {
+    /// Spacing of the points sampled along each drawn segment, px.
+    const SAMPLE: f64 = 2.0;
+
+    fn new(frame: &Frame, panel: &Panel, style: &Style) -> Placer {
+        let mut ink = Vec::new();
+        let mut trace = |points: &[(f64, f64)]| {
+            for pair in points.windows(2) {
+                let (a, b) = (pair[0], pair[1]);
+                if !(a.0.is_finite() && a.1.is_finite() && b.0.is_finite() && b.1.is_finite()) {
+                    continue;
+                }
+                let (ax, ay, bx, by) = (frame.px(a.0), frame.py(a.1), frame.px(b.0), frame.py(b.1));
+                let steps = ((bx - ax).hypot(by - ay) / Placer::SAMPLE)
+                    .ceil()
+                    .min(10_000.0);
+                for k in 0..=steps as usize {
+                    let f = if steps > 0.0 { k as f64 / steps } else { 0.0 };
+                    ink.push((ax + f * (bx - ax), ay + f * (by - ay)));
+                }
+            }
+        };
+        for shape in &panel.shapes {
+            trace(&shape.points);
+            if shape.closed {
+                if let (Some(&first), Some(&last)) = (shape.points.first(), shape.points.last()) {
+                    trace(&[last, first]);
+                }
+            }
+        }
+        for line in &panel.lines {
+            trace(&line.points);
+        }
+        for dot in &panel.dots {
+            ink.push((frame.px(dot.at.0), frame.py(dot.at.1)));
+        }
+        Placer {
+            ink,
+            taken: Vec::new(),
+            area: [
+                frame.left,
+                frame.top,
+                frame.left + frame.width,
+                frame.top + frame.height,
+            ],
+            char_width: 0.6 * style.char_width / (0.52 * style.font),
+        }
+    }
+
+    /// The estimated width of `text` at `font_size`, px.
+    fn text_width(&self, text: &str, font_size: f64) -> f64 {
+        self.char_width * font_size * text.chars().count() as f64
+    }
+
+    /// The best of `candidates` (baseline-left corners of a text `width` wide in `font_size`),
+    /// which is then taken; the first of equals.
+    fn place(&mut self, candidates: &[(f64, f64)], width: f64, font_size: f64) -> (f64, f64) {
+        let boxed =
+            |&(x, y): &(f64, f64)| [x, y - 0.76 * font_size, x + width, y + 0.24 * font_size];
+        let cost = |b: &[f64; 4]| {
+            let [l, t, r, bottom] = self.area;
+            let outside = b[0] < l || b[1] < t || b[2] > r || b[3] > bottom;
+            let covered = self
+                .ink
+                .iter()
+                .filter(|p| p.0 >= b[0] && p.0 <= b[2] && p.1 >= b[1] && p.1 <= b[3])
+                .count();
+            let overlaps = self
+                .taken
+                .iter()
+                .filter(|o| o[0] < b[2] && b[0] < o[2] && o[1] < b[3] && b[1] < o[3])
+                .count();
+            (outside, overlaps, covered)
+        };
+        let best = candidates
+            .iter()
+            .min_by_key(|c| cost(&boxed(c)))
+            .copied()
+            .unwrap_or((self.area[0], self.area[1]));
+        self.taken.push(boxed(&best));
+        best
     }
 }
 

@@ -200,3 +200,180 @@ fn print_figures_are_one_column_wide_with_text_of_at_least_8_pt() {
         "{message}"
     );
 }
+
+/// The texts of the labels and the note of a path figure as (text, box (x_lo, y_lo, x_hi, y_hi)
+/// in px), the box estimated for DejaVu Sans (0.6 em a character, 0.76 em ascent, 0.24 em
+/// descent), wider than most sans-serif fonts.
+fn text_boxes(svg: &str, font: f64) -> Vec<(String, (f64, f64, f64, f64))> {
+    elements(svg, "text")
+        .into_iter()
+        .filter(|t| t.contains("paint-order") || attribute(t, "fill") == Some("#555"))
+        .map(|t| {
+            let start = svg.find(t).unwrap() + t.len() + 1;
+            let text = svg[start..start + svg[start..].find('<').unwrap()].to_string();
+            let size: f64 = attribute(t, "font-size").map_or(font, |s| s.parse().unwrap());
+            let x: f64 = attribute(t, "x").unwrap().parse().unwrap();
+            let y: f64 = attribute(t, "y").unwrap().parse().unwrap();
+            let width = 0.6 * size * text.chars().count() as f64;
+            (text, (x, y - 0.76 * size, x + width, y + 0.24 * size))
+        })
+        .collect()
+}
+
+#[test]
+fn time_labels_and_the_note_stay_clear_of_the_outlines_and_of_each_other() {
+    let dir = temp_dir("figures", "labels");
+    for (name, sets, font) in [
+        ("reverse.toml", vec![], 12.0),
+        (
+            "reverse.toml",
+            vec!["output.figure_width=0.0889", "output.figure_title=false"],
+            8.0,
+        ),
+        (
+            "paper-sharp-turns.toml",
+            vec!["output.figure_width=0.0889", "output.figure_title=false"],
+            8.0,
+        ),
+        ("reverse-parking.toml", vec![], 12.0),
+    ] {
+        run(&dir, name, &sets);
+        let svg = read(dir.join("path.svg"));
+        let outlines: Vec<_> = elements(&svg, "polygon")
+            .iter()
+            .map(|p| bounding_box(p))
+            .collect();
+        let texts = text_boxes(&svg, font);
+        assert!(texts.len() >= 4, "{name}: {texts:?}");
+        assert!(texts.iter().any(|(t, _)| t.starts_with("outline every")));
+        for (k, (text, b)) in texts.iter().enumerate() {
+            for outline in &outlines {
+                assert!(
+                    !overlap(*b, *outline),
+                    "{name} {sets:?}: `{text}` {b:?} lies on an outline {outline:?}"
+                );
+            }
+            for (other, c) in &texts[k + 1..] {
+                assert!(!overlap(*b, *c), "{name}: `{text}` and `{other}` overlap");
+            }
+        }
+    }
+}
+
+/// The width and height of a PNG, from its IHDR chunk.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (word(16), word(20))
+}
+
+#[test]
+fn figures_are_written_as_pdf_and_png_when_asked_and_old_ones_removed() {
+    let dir = temp_dir("figures", "formats");
+    let stems = ["path", "hitch_angle", "swivel_disturbance", "torques"];
+    let print = ["stop.t_end=8", "output.figure_width=0.0889"];
+    let mut command = ttmr();
+    command
+        .arg("run")
+        .arg(scenario("reverse.toml"))
+        .arg("--out")
+        .arg(&*dir);
+    for set in print {
+        command.args(["--set", set]);
+    }
+    assert_success(&command.args(["--figures", "svg,pdf,png"]).output().unwrap());
+    for stem in stems {
+        let pdf = std::fs::read(dir.join(format!("{stem}.pdf"))).unwrap();
+        assert!(pdf.starts_with(b"%PDF-"), "{stem}.pdf");
+        let text = String::from_utf8_lossy(&pdf);
+        // One IEEE column: 3.5 in = 252 pt wide; the text embedded in DejaVu Sans.
+        let media_box = &text[text.find("/MediaBox [").expect("a MediaBox") + 11..];
+        let media_box: Vec<f64> = media_box[..media_box.find(']').unwrap()]
+            .split(' ')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert!(
+            (media_box[2] - 252.0).abs() < 1e-3,
+            "{stem}.pdf: {media_box:?}"
+        );
+        assert!(text.contains("/FontFile2") && text.contains("DejaVuSans"));
+        // 3.5 in at 300 dpi; as tall as the SVG says.
+        let (width, height) = png_size(&std::fs::read(dir.join(format!("{stem}.png"))).unwrap());
+        assert_eq!(width, 1050, "{stem}.png");
+        let svg = read(dir.join(format!("{stem}.svg")));
+        let root = elements(&svg, "svg")[0];
+        let height_mm: f64 = attribute(root, "height")
+            .unwrap()
+            .trim_end_matches("mm")
+            .parse()
+            .unwrap();
+        let expected = height_mm / 25.4 * 300.0;
+        assert!(
+            (f64::from(height) - expected).abs() <= 1.0,
+            "{stem}.png: {height} px tall, the SVG {expected} px"
+        );
+    }
+
+    // `[output] figures` (here through --set) and figure_dpi; the SVGs and PDFs of the run
+    // before are removed, not left to pass for this run's.
+    run(
+        &dir,
+        "reverse.toml",
+        &[
+            "stop.t_end=8",
+            "output.figures=[\"png\"]",
+            "output.figure_dpi=96",
+        ],
+    );
+    for stem in stems {
+        assert!(!dir.join(format!("{stem}.svg")).exists(), "{stem}.svg kept");
+        assert!(!dir.join(format!("{stem}.pdf")).exists(), "{stem}.pdf kept");
+        let (width, _) = png_size(&std::fs::read(dir.join(format!("{stem}.png"))).unwrap());
+        assert_eq!(
+            width, 820,
+            "{stem}.png: a screen figure at 96 dpi is 820 px"
+        );
+    }
+    let resolved = read(dir.join("scenario.toml"));
+    assert!(
+        resolved.contains("figures = [\"png\"]") && resolved.contains("figure_dpi = 96"),
+        "{resolved}"
+    );
+
+    // Bad formats and resolutions are refused before the run, naming the key.
+    for (args, expected) in [
+        (
+            vec!["--set", "output.figures=[\"jpg\"]"],
+            "unknown value \"jpg\" for output.figures, expected one of \"svg\", \"pdf\", \"png\"",
+        ),
+        (
+            vec!["--set", "output.figures=[\"pdf\", \"pdf\"]"],
+            "`pdf` is listed twice",
+        ),
+        (
+            vec!["--set", "output.figure_dpi=5"],
+            "output.figure_dpi = 5: must be in [10, 1200] dots per inch",
+        ),
+        (
+            vec!["--figures", "svg,svg"],
+            "--figures: `svg` is listed twice",
+        ),
+        (
+            vec!["--figures", "jpg"],
+            "invalid value 'jpg' for '--figures",
+        ),
+    ] {
+        let output = ttmr()
+            .arg("run")
+            .arg(scenario("reverse.toml"))
+            .arg("--out")
+            .arg(&*dir)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert_eq!(output.status.code(), Some(2), "{args:?}");
+        let message = stderr(&output);
+        assert!(message.contains(expected), "{args:?}: {message}");
+    }
+}

@@ -241,6 +241,12 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
             |v| (0.02..=1.0).contains(&v),
         )?;
     }
+    check(
+        "output.figure_dpi",
+        scenario.output.figure_dpi,
+        "must be in [10, 1200] dots per inch",
+        |v| (10.0..=1200.0).contains(&v),
+    )?;
     let ticks_per_sample = 1.0 / (rate * dt);
     let record_every = ticks_per_sample.round().max(1.0);
     if (ticks_per_sample - record_every).abs() > 1e-6 * ticks_per_sample {

@@ -280,6 +280,110 @@ pub struct OutputSpec {
     /// Whether the figures carry the scenario's name as a title (default true).
     #[serde(skip_serializing_if = "is_true")]
     pub figure_title: bool,
+    /// The files each figure is written as: a list of `"svg"`, `"pdf"`, `"png"` (default
+    /// `["svg"]`; `[]` writes no figures).
+    #[serde(skip_serializing_if = "FigureFormats::is_default")]
+    pub figures: FigureFormats,
+    /// Resolution of PNG figures, dots per inch of the figure's size (default 300; a screen
+    /// figure is 820 CSS px = 8.54 in wide, a print figure `figure_width` wide).
+    #[serde(skip_serializing_if = "is_default_dpi")]
+    pub figure_dpi: f64,
+}
+
+/// The default PNG resolution, dots per inch.
+pub const DEFAULT_FIGURE_DPI: f64 = 300.0;
+
+fn is_default_dpi(dpi: &f64) -> bool {
+    *dpi == DEFAULT_FIGURE_DPI
+}
+
+/// A figure file format of `[output] figures`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FigureFormat {
+    /// Scalable vector graphics, written by ttmr itself.
+    Svg,
+    /// PDF with the text's font embedded, converted from the SVG.
+    Pdf,
+    /// PNG raster at `figure_dpi`, rendered from the SVG.
+    Png,
+}
+
+impl FigureFormat {
+    /// Every format, in the order files are written.
+    pub const ALL: [FigureFormat; 3] = [FigureFormat::Svg, FigureFormat::Pdf, FigureFormat::Png];
+
+    /// The file extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            FigureFormat::Svg => "svg",
+            FigureFormat::Pdf => "pdf",
+            FigureFormat::Png => "png",
+        }
+    }
+}
+
+/// The set of formats `[output] figures` asks for, read from a list such as `["svg", "pdf"]`
+/// (each at most once).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FigureFormats {
+    /// Whether each of [`FigureFormat::ALL`] is written.
+    pub wanted: [bool; 3],
+}
+
+impl FigureFormats {
+    /// `["svg"]`.
+    pub const SVG: FigureFormats = FigureFormats {
+        wanted: [true, false, false],
+    };
+
+    /// The set of `formats` (a repeated format is an error).
+    pub fn of(formats: &[FigureFormat]) -> Result<FigureFormats, String> {
+        let mut wanted = [false; 3];
+        for &format in formats {
+            let slot = &mut wanted[format as usize];
+            if *slot {
+                return Err(format!("`{}` is listed twice", format.extension()));
+            }
+            *slot = true;
+        }
+        Ok(FigureFormats { wanted })
+    }
+
+    /// Whether `format` is written.
+    pub fn contains(self, format: FigureFormat) -> bool {
+        self.wanted[format as usize]
+    }
+
+    /// The formats written, in the order of [`FigureFormat::ALL`].
+    pub fn iter(self) -> impl Iterator<Item = FigureFormat> {
+        FigureFormat::ALL
+            .into_iter()
+            .filter(move |&f| self.contains(f))
+    }
+
+    fn is_default(&self) -> bool {
+        *self == FigureFormats::SVG
+    }
+}
+
+impl Default for FigureFormats {
+    fn default() -> Self {
+        FigureFormats::SVG
+    }
+}
+
+impl Serialize for FigureFormats {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(self.iter())
+    }
+}
+
+impl<'de> Deserialize<'de> for FigureFormats {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let formats = Vec::<FigureFormat>::deserialize(deserializer)?;
+        FigureFormats::of(&formats).map_err(serde::de::Error::custom)
+    }
 }
 
 /// Whether a flag is at its default, false (it is then left out of written scenarios).
@@ -302,6 +406,8 @@ impl Default for OutputSpec {
             parquet: false,
             figure_width: None,
             figure_title: true,
+            figures: FigureFormats::SVG,
+            figure_dpi: DEFAULT_FIGURE_DPI,
         }
     }
 }
