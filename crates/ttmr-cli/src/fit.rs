@@ -1,23 +1,28 @@
 //! `ttmr fit FIT.toml --out DIR` (docs/fit.md): reads the fit file, its base scenario and logs,
 //! runs the fit of ttmr-core, prints the report and writes `fit.json`, `fitted.toml` (the base
-//! scenario with the estimates, which `ttmr run` takes) and `residuals.svg`.
+//! scenario with the estimates, which `ttmr run` takes) and the residual figure
+//! (`residuals.svg`, or the formats of the base scenario's `[output] figures`).
 
 use std::path::{Path, PathBuf};
 
 use serde_json::json;
 use ttmr_core::fit::{Fit, FitReport};
+use ttmr_core::scenario::FigureFormat;
 use ttmr_replay::palette::{self, ROBOT, SECOND, TRAILER};
 
 use crate::error::CliError;
+use crate::export;
 use crate::output::{self, write_atomic};
+use crate::plot;
 use crate::svg::{Figure, Line, Panel};
 
 /// The fit's report as JSON.
 pub const FIT_FILE: &str = "fit.json";
 /// The base scenario with the estimates.
 pub const FITTED_FILE: &str = "fitted.toml";
-/// Residuals of each signal against time.
-pub const RESIDUALS_FILE: &str = "residuals.svg";
+/// Residuals of each signal against time: `residuals.svg` (or `.pdf`, `.png`, as the base
+/// scenario's `[output] figures` ask).
+const RESIDUALS_STEM: &str = "residuals";
 
 const COLORS: [&str; 4] = [ROBOT, TRAILER, SECOND, palette::TRAILERS[2]];
 
@@ -41,7 +46,13 @@ pub fn fit(path: &Path, out: Option<&Path>) -> Result<String, CliError> {
     };
     output::prepare_dir(&dir)?;
     // Files of an earlier fit must not pass for this one's if it fails.
-    for file in [FIT_FILE, FITTED_FILE, RESIDUALS_FILE] {
+    let figures = fit.base().output;
+    export::check_available(figures.figures)?;
+    let residual_files = FigureFormat::ALL.map(|f| format!("{RESIDUALS_STEM}.{}", f.extension()));
+    for file in [FIT_FILE, FITTED_FILE]
+        .into_iter()
+        .chain(residual_files.iter().map(String::as_str))
+    {
         match std::fs::remove_file(dir.join(file)) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
@@ -74,19 +85,35 @@ pub fn fit(path: &Path, out: Option<&Path>) -> Result<String, CliError> {
         )?;
         w.write_all(fitted.as_bytes())
     })?;
-    write_atomic(&dir.join(RESIDUALS_FILE), |w| {
-        w.write_all(residual_figure(&report, &source).as_bytes())
-    })?;
+    export::write_figures(
+        &dir,
+        &[(
+            RESIDUALS_STEM,
+            residual_figure(&report, &source, &plot::Options::of(&figures)),
+        )],
+        figures.figures,
+        figures.figure_dpi,
+    )?;
     // fit.json last: its presence says the fit finished.
     write_atomic(&dir.join(FIT_FILE), |w| {
         let text = serde_json::to_string_pretty(&report_json(&report, &source))
             .map_err(std::io::Error::other)?;
         writeln!(w, "{text}")
     })?;
+    let written: Vec<String> = [FIT_FILE.to_string(), FITTED_FILE.to_string()]
+        .into_iter()
+        .chain(
+            figures
+                .figures
+                .iter()
+                .map(|f| format!("{RESIDUALS_STEM}.{}", f.extension())),
+        )
+        .collect();
     Ok(format!(
-        "{}results in {}/ ({FIT_FILE}, {FITTED_FILE}, {RESIDUALS_FILE})\n",
+        "{}results in {}/ ({})\n",
         report.table(),
-        dir.display()
+        dir.display(),
+        written.join(", ")
     ))
 }
 
@@ -141,7 +168,7 @@ fn report_json(report: &FitReport, source: &str) -> serde_json::Value {
 
 /// One panel per signal: the residual of each log against time (angles in degrees, positions
 /// in cm), with the ±σ band of the noise given.
-fn residual_figure(report: &FitReport, source: &str) -> String {
+fn residual_figure(report: &FitReport, source: &str, options: &plot::Options) -> String {
     let mut signals: Vec<&str> = Vec::new();
     for r in &report.residuals {
         if !signals.contains(&r.signal.as_str()) {
@@ -212,9 +239,13 @@ fn residual_figure(report: &FitReport, source: &str) -> String {
         })
         .collect();
     Figure {
-        title: format!("{source}: residuals at the estimate"),
+        title: if options.titles {
+            format!("{source}: residuals at the estimate")
+        } else {
+            String::new()
+        },
         x_label: "t [s]".into(),
         panels,
     }
-    .to_svg()
+    .to_svg_with(&options.style)
 }

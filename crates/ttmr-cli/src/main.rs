@@ -82,7 +82,8 @@ enum Command {
         #[arg(long)]
         keep_trajectories: bool,
     },
-    /// Fit vehicle parameters to logged runs; write fit.json, fitted.toml and residuals.svg.
+    /// Fit vehicle parameters to logged runs; write fit.json, fitted.toml and the residual
+    /// figure (residuals.svg, in the base scenario's `[output] figures`).
     Fit {
         /// Fit TOML file (docs/fit.md): base scenario, logs, parameters, noise.
         fit: PathBuf,

@@ -377,3 +377,49 @@ fn figures_are_written_as_pdf_and_png_when_asked_and_old_ones_removed() {
         assert!(message.contains(expected), "{args:?}: {message}");
     }
 }
+
+#[test]
+fn a_fit_writes_its_residual_figure_in_the_formats_of_its_base_scenario() {
+    let dir = temp_dir("figures", "fit");
+    // A log of the run itself: the fit starts at the truth and converges at once.
+    run(
+        &dir.join("log"),
+        "reverse.toml",
+        &[
+            "stop.t_end=3",
+            "output.figures=[\"pdf\"]",
+            "output.figure_width=0.0889",
+            "output.replay=false",
+        ],
+    );
+    std::fs::write(
+        dir.join("fit.toml"),
+        "base = \"log/scenario.toml\"\nlogs = [\"log/trajectory.csv\"]\n\n\
+         [[parameters]]\nkey = \"vehicle.trailer.body_mass\"\n\n\
+         [noise]\nx_q = 0.01\ny_q = 0.01\nhitch_angle = 0.0087\n",
+    )
+    .unwrap();
+    let out = dir.join("fit");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("residuals.svg"), "<svg>an earlier fit's</svg>").unwrap();
+    let output = ttmr()
+        .arg("fit")
+        .arg(dir.join("fit.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_success(&output);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("(fit.json, fitted.toml, residuals.pdf)"),
+        "{stdout}"
+    );
+    let pdf = std::fs::read(out.join("residuals.pdf")).unwrap();
+    assert!(pdf.starts_with(b"%PDF-"));
+    assert!(String::from_utf8_lossy(&pdf).contains("/MediaBox [0 0 252"));
+    assert!(
+        !out.join("residuals.svg").exists(),
+        "the earlier fit's figure is kept"
+    );
+}

@@ -709,6 +709,12 @@ impl Fit {
         })
     }
 
+    /// The base scenario: the vehicle as the initial guess, the model variant, the integrator
+    /// and the `[output]` keys.
+    pub fn base(&self) -> &Scenario {
+        &self.base
+    }
+
     /// The logs.
     pub fn logs(&self) -> &[Log] {
         &self.logs
