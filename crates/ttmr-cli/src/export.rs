@@ -196,6 +196,37 @@ mod convert {
         }
 
         #[test]
+        fn the_layout_widths_of_svg_are_those_of_the_font_the_text_is_rendered_in() {
+            // Text laid out by crate::svg::text_width ends where the rendered glyphs end (the
+            // last glyph's side bearing aside), so legends and labels do not run into each other.
+            for text in [
+                "RMS 0.126 deg",
+                "θ_n (trailer)",
+                "±σ (noise given)",
+                "Δθ_2 [deg]",
+                "60 s",
+            ] {
+                let (x0, size) = (10.0, 40.0);
+                let expected = crate::svg::text_width(text, size);
+                let width = (x0 + expected + 40.0).ceil();
+                let svg = format!(
+                    "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"60\" \
+                     font-family=\"sans-serif\"><rect width=\"{width}\" height=\"60\" fill=\"white\"/>\
+                     <text x=\"{x0}\" y=\"45\" font-size=\"{size}\">{}</text></svg>",
+                    crate::svg::escape(text)
+                );
+                let (w, h, rgba) = decode(&png(&svg, 96.0).unwrap());
+                let inked = |x: u32| (0..h).any(|y| rgba[4 * (y * w + x) as usize] < 160);
+                let right = (0..w).rev().find(|&x| inked(x)).unwrap() as f64 + 1.0;
+                let end = x0 + expected;
+                assert!(
+                    right <= end + 1.0 && right >= end - 0.12 * size,
+                    "`{text}`: glyphs end at {right} px, the layout width at {end} px"
+                );
+            }
+        }
+
+        #[test]
         fn a_broken_document_is_an_error_not_a_panic() {
             assert!(pdf("<svg").is_err());
             assert!(png("not svg", 300.0).is_err());

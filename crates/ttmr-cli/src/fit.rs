@@ -191,7 +191,7 @@ fn residual_figure(report: &FitReport, source: &str, options: &plot::Options) ->
                 (100.0, "cm")
             };
             let mut panel = Panel {
-                y_label: format!("{signal} residual [{unit}]"),
+                y_label: format!("residual [{unit}]"),
                 height: 180.0,
                 ..Default::default()
             };
@@ -202,9 +202,9 @@ fn residual_figure(report: &FitReport, source: &str, options: &plot::Options) ->
                 .collect();
             for (i, r) in of_signal.iter().enumerate() {
                 let label = if of_signal.len() > 1 {
-                    format!("{} (RMS {:.3})", r.log, r.rms * scale)
+                    format!("{signal}, {} (RMS {:.3})", r.log, r.rms * scale)
                 } else {
-                    format!("RMS {:.3} {unit}", r.rms * scale)
+                    format!("{signal}: RMS {:.3} {unit}", r.rms * scale)
                 };
                 panel.lines.push(Line {
                     label: Some(label),

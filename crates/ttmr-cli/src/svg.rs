@@ -54,8 +54,6 @@ pub struct Style {
     pub y_tick_spacing: f64,
     /// Legend entry: line sample and padding.
     pub legend_pad: f64,
-    /// Legend entry: estimated width per character.
-    pub char_width: f64,
     /// Panel heights are scaled by this (they are given for the screen style).
     pub height_scale: f64,
     /// Stroke widths are scaled by this.
@@ -85,7 +83,6 @@ impl Style {
         x_tick_spacing: 90.0,
         y_tick_spacing: 50.0,
         legend_pad: 34.0,
-        char_width: 6.5,
         height_scale: 1.0,
         stroke: 1.0,
     };
@@ -116,7 +113,6 @@ impl Style {
             x_tick_spacing: 6.5 * font,
             y_tick_spacing: 3.6 * font,
             legend_pad: 2.6 * font,
-            char_width: 0.52 * font,
             height_scale: 1.25 * width / Style::SCREEN.width,
             stroke: 0.6,
         }
@@ -270,14 +266,28 @@ impl Range {
     }
 
     /// Tick positions at a 1–2–5 step giving about `target` ticks.
+    /// At least three ticks where a 1–2–5 step one or two sizes finer gives them (a short panel
+    /// would otherwise have a single labelled tick).
     fn ticks(self, target: f64) -> (Vec<f64>, f64) {
-        let step = nice_step(self.span() / target.max(1.0));
+        let mut step = nice_step(self.span() / target.max(1.0));
+        let mut ticks = self.ticks_at(step);
+        for _ in 0..2 {
+            if ticks.len() >= 3 {
+                break;
+            }
+            step = finer_step(step);
+            ticks = self.ticks_at(step);
+        }
+        (ticks, step)
+    }
+
+    /// The multiples of `step` in the range (at most 101).
+    fn ticks_at(self, step: f64) -> Vec<f64> {
         let first = (self.lo / step).ceil() as i64;
         let last = (self.hi / step).floor() as i64;
-        let ticks = (first..=last.min(first + 100))
+        (first..=last.min(first + 100))
             .map(|k| k as f64 * step)
-            .collect();
-        (ticks, step)
+            .collect()
     }
 }
 
@@ -298,6 +308,19 @@ pub fn nice_step(raw: f64) -> f64 {
         10.0
     };
     nice * magnitude
+}
+
+/// The 1–2–5 step below `step` (itself 1, 2 or 5 × 10^k): 5 → 2, 2 → 1, 1 → 0.5.
+fn finer_step(step: f64) -> f64 {
+    let magnitude = 10f64.powf(step.log10().floor());
+    let leading = (step / magnitude).round();
+    if leading >= 5.0 {
+        2.0 * magnitude
+    } else if leading >= 2.0 {
+        magnitude
+    } else {
+        0.5 * magnitude
+    }
 }
 
 /// A tick label with as many decimals as the step needs.
@@ -428,11 +451,6 @@ pub fn message_figure(style: &Style, title_text: &str, message: &str) -> String 
 }
 
 impl Figure {
-    /// The figure as an SVG document, for the screen.
-    pub fn to_svg(&self) -> String {
-        self.to_svg_with(&Style::SCREEN)
-    }
-
     /// The figure as an SVG document in `style`; an empty title is left out (and its space).
     pub fn to_svg_with(&self, style: &Style) -> String {
         let plot_width = style.width - style.left - style.right;
@@ -717,10 +735,10 @@ impl Panel {
         out.push_str("</g>\n");
         // The note in the corner of the plot area with the least drawing under it, then each label
         // on the side of its box with the least drawing (and no earlier text) under it.
-        let mut placer = Placer::new(&frame, self, style);
+        let mut placer = Placer::new(&frame, self);
         if let Some(note) = &self.note {
             let pad = style.y_tick_gap + 2.0 * style.stroke;
-            let text_width = placer.text_width(note, style.font);
+            let text_width = text_width(note, style.font);
             let (x_left, x_right) = (left + pad, left + width - pad - text_width);
             let (y_top, y_bottom) = (
                 top + style.x_tick_below,
@@ -740,7 +758,7 @@ impl Panel {
             );
         }
         for label in &self.labels {
-            let text_width = placer.text_width(&label.text, style.label_font);
+            let text_width = text_width(&label.text, style.label_font);
             let [x0, y0, x1, y1] = label
                 .around
                 .unwrap_or([label.at.0, label.at.1, label.at.0, label.at.1]);
@@ -778,8 +796,7 @@ impl Panel {
             .iter()
             .filter_map(|l| l.label.as_deref().map(|label| (label, l)))
             .collect();
-        let entry_width =
-            |label: &str| style.legend_pad + style.char_width * label.chars().count() as f64;
+        let entry_width = |label: &str| style.legend_pad + text_width(label, style.font);
         let mut x = style.left + width - entries.iter().map(|(l, _)| entry_width(l)).sum::<f64>();
         let y = top - 2.0 * style.y_tick_drop;
         let sample = style.legend_pad - 12.0 * style.font / Style::SCREEN.font;
@@ -807,6 +824,67 @@ impl Panel {
     }
 }
 
+/// Advance widths of DejaVu Sans for U+0020–U+007E, 1/2048 em (tools/fonts/widths.py).
+const ADVANCE: [u16; 95] = [
+    651, 821, 942, 1716, 1303, 1946, 1597, 563, 799, 799, 1024, 1716, 651, 739, 651, 690, 1303,
+    1303, 1303, 1303, 1303, 1303, 1303, 1303, 1303, 1303, 690, 690, 1716, 1716, 1716, 1087, 2048,
+    1401, 1405, 1430, 1577, 1294, 1178, 1587, 1540, 604, 604, 1343, 1141, 1767, 1532, 1612, 1235,
+    1612, 1423, 1300, 1251, 1499, 1401, 2025, 1403, 1251, 1403, 799, 690, 799, 1716, 1024, 1024,
+    1255, 1300, 1126, 1300, 1260, 721, 1300, 1298, 569, 569, 1186, 569, 1995, 1298, 1253, 1300,
+    1300, 842, 1067, 803, 1298, 1212, 1675, 1212, 1212, 1075, 1303, 690, 1303, 1716,
+];
+
+/// Advance widths of the other characters the figures use, 1/2048 em.
+const WIDE: [(char, u16); 25] = [
+    ('·', 651),
+    ('×', 1716),
+    ('Δ', 1401),
+    ('θ', 1253),
+    ('τ', 1233),
+    ('ψ', 1351),
+    ('ω', 1715),
+    ('σ', 1298),
+    ('±', 1716),
+    ('°', 1024),
+    ('−', 1716),
+    ('■', 1935),
+    ('●', 1787),
+    ('✕', 1716),
+    ('⁰', 821),
+    ('¹', 821),
+    ('²', 821),
+    ('³', 821),
+    ('⁴', 821),
+    ('⁵', 821),
+    ('⁶', 821),
+    ('⁷', 821),
+    ('⁸', 821),
+    ('⁹', 821),
+    ('⁻', 1081),
+];
+
+/// The width of `text` at `font_size`, px, in DejaVu Sans: the font of the PDF and PNG figures,
+/// and wider than Helvetica and Arial, so text laid out by it fits in those too. A character
+/// not in the tables counts 0.6 em, a combining mark nothing.
+pub fn text_width(text: &str, font_size: f64) -> f64 {
+    let units: u32 = text
+        .chars()
+        .map(|c| {
+            let code = c as u32;
+            if (0x20..0x7F).contains(&code) {
+                u32::from(ADVANCE[(code - 0x20) as usize])
+            } else if (0x300..0x370).contains(&code) {
+                0
+            } else {
+                WIDE.iter()
+                    .find(|(wide, _)| *wide == c)
+                    .map_or(1229, |&(_, w)| u32::from(w))
+            }
+        })
+        .sum();
+    f64::from(units) / 2048.0 * font_size
+}
+
 /// Chooses where texts go in a plot area: of a few candidate positions, the one whose box covers
 /// the fewest points of the drawing (outlines, lines, dots, sampled every [`Placer::SAMPLE`] px)
 /// and overlaps no text placed before; never outside the plot area if a candidate is inside.
@@ -817,16 +895,13 @@ struct Placer {
     taken: Vec<[f64; 4]>,
     /// The plot area (left, top, right, bottom), px.
     area: [f64; 4],
-    /// Width of a character per unit of font size, px: wider than [`Style::char_width`] (which
-    /// sets the margins) so that the estimate holds for DejaVu Sans as well as Helvetica.
-    char_width: f64,
 }
 
 impl Placer {
     /// Spacing of the points sampled along each drawn segment, px.
     const SAMPLE: f64 = 2.0;
 
-    fn new(frame: &Frame, panel: &Panel, style: &Style) -> Placer {
+    fn new(frame: &Frame, panel: &Panel) -> Placer {
         let mut ink = Vec::new();
         let mut trace = |points: &[(f64, f64)]| {
             for pair in points.windows(2) {
@@ -867,13 +942,7 @@ impl Placer {
                 frame.left + frame.width,
                 frame.top + frame.height,
             ],
-            char_width: 0.6 * style.char_width / (0.52 * style.font),
         }
-    }
-
-    /// The estimated width of `text` at `font_size`, px.
-    fn text_width(&self, text: &str, font_size: f64) -> f64 {
-        self.char_width * font_size * text.chars().count() as f64
     }
 
     /// The best of `candidates` (baseline-left corners of a text `width` wide in `font_size`),
@@ -943,6 +1012,23 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_short_axis_gets_at_least_three_ticks() {
+        // ±44 over three tick spacings: a step of 50 would label 0 alone.
+        let (ticks, step) = Range {
+            lo: -44.0,
+            hi: 44.0,
+        }
+        .ticks(2.9);
+        assert_eq!(step, 20.0);
+        assert_eq!(ticks, vec![-40.0, -20.0, 0.0, 20.0, 40.0]);
+        for (step, finer) in [(0.05, 0.02), (2e-3, 1e-3), (10.0, 5.0)] {
+            assert!((finer_step(step) - finer).abs() < 1e-12 * finer, "{step}");
+        }
+        // Enough ticks already: the step stays.
+        assert_eq!(Range { lo: 0.0, hi: 100.0 }.ticks(5.0).1, 20.0);
+    }
+
+    #[test]
     fn steps_are_one_two_five() {
         assert_eq!(nice_step(0.7), 1.0);
         assert_eq!(nice_step(1.3), 2.0);
@@ -976,7 +1062,7 @@ mod tests {
                 ..Default::default()
             }],
         };
-        let svg = figure.to_svg();
+        let svg = figure.to_svg_with(&Style::SCREEN);
         assert!(svg.contains("no data") && svg.contains("t &lt;&amp;&gt;"));
     }
 }

@@ -202,8 +202,8 @@ fn print_figures_are_one_column_wide_with_text_of_at_least_8_pt() {
 }
 
 /// The texts of the labels and the note of a path figure as (text, box (x_lo, y_lo, x_hi, y_hi)
-/// in px), the box estimated for DejaVu Sans (0.6 em a character, 0.76 em ascent, 0.24 em
-/// descent), wider than most sans-serif fonts.
+/// in px), the box estimated for DejaVu Sans, wider than most sans-serif fonts: digits 1303/2048 em,
+/// space and point 651/2048 em, other characters 0.6 em; 0.76 em ascent, 0.24 em descent.
 fn text_boxes(svg: &str, font: f64) -> Vec<(String, (f64, f64, f64, f64))> {
     elements(svg, "text")
         .into_iter()
@@ -214,7 +214,15 @@ fn text_boxes(svg: &str, font: f64) -> Vec<(String, (f64, f64, f64, f64))> {
             let size: f64 = attribute(t, "font-size").map_or(font, |s| s.parse().unwrap());
             let x: f64 = attribute(t, "x").unwrap().parse().unwrap();
             let y: f64 = attribute(t, "y").unwrap().parse().unwrap();
-            let width = 0.6 * size * text.chars().count() as f64;
+            let em: f64 = text
+                .chars()
+                .map(|c| match c {
+                    '0'..='9' => 1303.0 / 2048.0,
+                    ' ' | '.' => 651.0 / 2048.0,
+                    _ => 0.6,
+                })
+                .sum();
+            let width = em * size;
             (text, (x, y - 0.76 * size, x + width, y + 0.24 * size))
         })
         .collect()
