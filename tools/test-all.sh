@@ -19,6 +19,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release -- -D warnings
+echo "== cargo clippy: the CLI without its default features (no Parquet, no PDF/PNG)"
+cargo clippy -p ttmr-cli --release --no-default-features -- -D warnings
 echo "== cargo test"
 cargo test --workspace --release
 if [ -d crates/ttmr-core/examples ]; then
