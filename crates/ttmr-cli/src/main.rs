@@ -62,7 +62,7 @@ enum Command {
         /// The figure files to write, e.g. `--figures svg,pdf,png` (instead of `[output]
         /// figures`; PNG at `[output] figure_dpi`).
         #[arg(long, value_name = "FORMATS", value_delimiter = ',',
-              value_parser = PossibleValuesParser::new(["svg", "pdf", "png"]))]
+              value_parser = PossibleValuesParser::new(FigureFormat::ALL.map(FigureFormat::extension)))]
         figures: Option<Vec<String>>,
     },
     /// Run every run of a sweep file in parallel; write runs.csv (one row per run) and sweep.json.
@@ -246,11 +246,12 @@ fn figure_formats(names: Option<Vec<String>>) -> Result<Option<FigureFormats>, C
     let Some(names) = names else {
         return Ok(None);
     };
-    let formats: Vec<FigureFormat> = FigureFormat::ALL
-        .into_iter()
-        .flat_map(|format| {
-            let count = names.iter().filter(|n| *n == format.extension()).count();
-            std::iter::repeat_n(format, count)
+    let formats: Vec<FigureFormat> = names
+        .iter()
+        .filter_map(|name| {
+            FigureFormat::ALL
+                .into_iter()
+                .find(|f| f.extension() == name)
         })
         .collect();
     FigureFormats::of(&formats)
