@@ -198,17 +198,11 @@ fn travel(paths: &[&[(f64, f64)]]) -> Vec<f64> {
 /// `travelled` is [`travel`] of the bodies' paths.
 fn snapshot_spacing(record: &Record, model: &Model, travelled: &[f64]) -> Option<f64> {
     let total = *travelled.last()?;
-    let length = sketch_at(record, model, 0).map_or(0.0, |sketch| {
-        let points: Vec<Vector2<f64>> = sketch_points(&sketch);
-        let (lo, hi) = points.iter().fold(
-            (
-                Vector2::repeat(f64::INFINITY),
-                Vector2::repeat(f64::NEG_INFINITY),
-            ),
-            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-        );
-        (hi - lo).norm()
-    });
+    let length = sketch_at(record, model, 0)
+        .and_then(|sketch| bounds(sketch_points(&sketch).iter().map(|p| (p.x, p.y))))
+        .map_or(0.0, |[x0, y0, x1, y1]| {
+            Vector2::new(x1 - x0, y1 - y0).norm()
+        });
     (total > 0.0).then(|| (SNAPSHOT_SPACING * length).max(total / SNAPSHOTS))
 }
 
@@ -247,6 +241,14 @@ fn sketch_at(record: &Record, model: &Model, row: usize) -> Option<Sketch> {
         .collect();
     let state = state.filter(|s| s.iter().all(|v| v.is_finite()))?;
     Sketch::at(model.vehicle(), &state).ok()
+}
+
+/// The bounding box (x_min, y_min, x_max, y_max) of `points`; None without points.
+fn bounds(points: impl Iterator<Item = (f64, f64)>) -> Option<[f64; 4]> {
+    points.fold(None, |bounds, (x, y)| {
+        let [x0, y0, x1, y1] = bounds.unwrap_or([x, y, x, y]);
+        Some([x0.min(x), y0.min(y), x1.max(x), y1.max(y)])
+    })
 }
 
 /// Every vertex of a sketch.
@@ -303,13 +305,11 @@ fn snapshots(record: &Record, model: &Model, rows: &[usize]) -> (Vec<Shape>, Vec
             }
         }
         if let (Some(&t), Some(&x), Some(&y)) = (t.get(row), x_q.get(row), y_q.get(row)) {
-            let around = shapes[first_shape..]
-                .iter()
-                .flat_map(|shape: &Shape| &shape.points)
-                .fold(None, |bounds: Option<[f64; 4]>, &(px, py)| {
-                    let [x0, y0, x1, y1] = bounds.unwrap_or([px, py, px, py]);
-                    Some([x0.min(px), y0.min(py), x1.max(px), y1.max(py)])
-                });
+            let around = bounds(
+                shapes[first_shape..]
+                    .iter()
+                    .flat_map(|shape| shape.points.iter().copied()),
+            );
             labels.push(Label {
                 at: (x, y),
                 text: format!("{} s", time_label(t)),
