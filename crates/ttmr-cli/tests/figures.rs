@@ -364,6 +364,10 @@ fn figures_are_written_as_pdf_and_png_when_asked_and_old_ones_removed() {
             "output.figure_dpi = 5: must be in [10, 1200] dots per inch",
         ),
         (
+            vec!["--set", "output.figures=\"svg\""],
+            "invalid type: string \"svg\", expected a sequence",
+        ),
+        (
             vec!["--figures", "svg,svg"],
             "--figures: `svg` is listed twice",
         ),
