@@ -151,11 +151,6 @@ def test_recovers_the_truth_from_a_dataframe_and_a_dict(
     assert len(ttmr.run(fitted.scenario)) > 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect (docs/fit.md, Limits): a noise-free log converges only linearly and "
-    "does not reach the tolerance within max_iterations",
-)
 def test_a_cli_trajectory_csv_is_a_log(
     truth: ttmr.Scenario, guess: ttmr.Scenario, tmp_path: Path
 ) -> None:
@@ -244,8 +239,9 @@ def test_report_and_plot(fitted: ttmr.FitResult) -> None:
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX signals")
 def test_ctrl_c_stops_a_fit(guess: ttmr.Scenario, clean: dict[str, np.ndarray]) -> None:
-    # These two logs together take hundreds of iterations (tens of seconds): SIGINT after 0.5 s
-    # must stop the fit within an iteration.
+    # These two logs together crawl along the body_mass–trail valley (not converged after 100
+    # iterations, 7 s; docs/fit.md, Limits): SIGINT after 0.5 s must stop the fit within an
+    # iteration.
     logs = [noisy(clean, 1), noisy(clean, 2)]
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     start = time.monotonic()

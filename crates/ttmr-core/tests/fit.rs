@@ -129,6 +129,14 @@ fn fit(scenario: &Scenario, log: Log, loss: Loss) -> FitReport {
 }
 
 fn fit_logs(scenario: &Scenario, logs: Vec<Log>, loss: Loss) -> FitReport {
+    let settings = FitSettings {
+        loss,
+        ..FitSettings::default()
+    };
+    fit_with(scenario, logs, settings)
+}
+
+fn fit_with(scenario: &Scenario, logs: Vec<Log>, settings: FitSettings) -> FitReport {
     let parameters = KEYS
         .iter()
         .map(|(key, _)| FitParameter {
@@ -137,10 +145,6 @@ fn fit_logs(scenario: &Scenario, logs: Vec<Log>, loss: Loss) -> FitReport {
             upper: None,
         })
         .collect();
-    let settings = FitSettings {
-        loss,
-        ..FitSettings::default()
-    };
     let fit = Fit::new(guess(scenario), logs, parameters, &noise(), settings).unwrap();
     fit.run(&mut |_| ControlFlow::Continue(())).unwrap()
 }
@@ -535,7 +539,31 @@ fn without_noise_the_parameters_are_recovered_to_a_thousandth() {
         data.push(record.column(name).unwrap().to_vec());
     }
     let log = Log::from_columns("log", names, data).unwrap();
-    let report = fit(&scenario, log, Loss::Squares);
+    let report = fit(&scenario, log.clone(), Loss::Squares);
+    // The cost falls towards zero: convergence is judged against the noise the fit was given
+    // (a relative test is never met), and the second-order correction keeps the steps from
+    // crawling (without it: not converged after 100 iterations).
+    assert!(report.converged, "{:?}", report.warnings);
+    assert!(report.iterations <= 25, "{} iterations", report.iterations);
+    // A tighter tolerance takes it on towards the exact parameters: the Jacobian is exact and
+    // the residual zero. (Measured: 48 iterations, the trail within 1e-7; the last steps are
+    // still linear along the body_mass–trail valley, docs/fit.md, Limits.)
+    let settings = FitSettings {
+        tolerance: 1e-14,
+        ..FitSettings::default()
+    };
+    let exact = fit_with(&scenario, vec![log], settings);
+    assert!(exact.converged, "{:?}", exact.warnings);
+    assert!(
+        exact.iterations <= 60,
+        "{} iterations after {}",
+        exact.iterations,
+        report.iterations
+    );
+    for (j, truth) in true_values(&scenario).iter().enumerate() {
+        let relative = (exact.estimates[j] - truth).abs() / truth;
+        assert!(relative < 1e-6, "{}: {}", exact.keys[j], exact.estimates[j]);
+    }
     for (j, truth) in true_values(&scenario).iter().enumerate() {
         let relative = (report.estimates[j] - truth).abs() / truth;
         assert!(

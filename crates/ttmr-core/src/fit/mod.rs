@@ -77,7 +77,8 @@ pub struct FitSettings {
     pub huber: f64,
     /// Most Levenberg–Marquardt iterations.
     pub max_iterations: usize,
-    /// Converged when an accepted step lowers the cost by less than this fraction.
+    /// Converged when an accepted step lowers the cost by less than this fraction of the cost
+    /// (or of ½ per residual, the cost the given noise alone would leave, when that is larger).
     pub tolerance: f64,
 }
 
@@ -742,12 +743,30 @@ impl Fit {
         // The merit φ = cost + μ Σ|c|, μ above the largest multiplier (an exact penalty).
         let mut penalty: f64 = 0.0;
         let defect = |e: &Evaluation| e.constraints.iter().map(|c| c.abs()).sum::<f64>();
+        // An evaluation away from the current point: None where the model cannot run there
+        // (a parameter out of its range, a failed simulation), which refuses the point.
+        let attempt = |z: &[f64]| match prepared.evaluate(z, false, false) {
+            Ok(e) => Ok(Some(e)),
+            Err(e) if e.is_input_error() || matches!(e, Error::Simulation { .. }) => Ok(None),
+            Err(e) => Err(e),
+        };
+        let closed = |e: &Evaluation| {
+            e.constraints
+                .iter()
+                .all(|c| c.abs() <= CONTINUITY_TOLERANCE)
+        };
         let mut converged = false;
         let mut last_decrease = f64::INFINITY;
+        // The cost the given noise alone would leave (½ per residual): the scale of a negligible
+        // decrease when the log fits better than its noise, as a noise-free log does.
+        let noise_cost = 0.5 * current.rows as f64;
         let mut iterations = 0;
         while iterations < self.settings.max_iterations {
             iterations += 1;
-            let Some((step, multipliers)) = constrained_step(&current, damping) else {
+            let kkt = Kkt::new(&current, damping);
+            let Some((step, multipliers)) =
+                kkt.solve(Some(&current.gradient), &current.constraints)
+            else {
                 damping *= growth;
                 growth *= 2.0;
                 continue;
@@ -762,34 +781,71 @@ impl Fit {
                 .map(|r| (current.constraints[r] + linearized[r]).abs())
                 .sum();
             let predicted = model_decrease + penalty * (defect(&current) - remaining);
-            let trial: Vec<f64> = z.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
+            let mut trial: Vec<f64> = z.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
             evaluations += 1;
-            let tried = match prepared.evaluate(&trial, false, false) {
-                Ok(e) => Some(e),
-                Err(e) if e.is_input_error() || matches!(e, Error::Simulation { .. }) => None,
-                Err(e) => return Err(e),
-            };
-            let trial_merit = tried
+            let tried = attempt(&trial)?;
+            let mut trial_merit = tried
                 .as_ref()
                 .map_or(f64::INFINITY, |e| e.cost + penalty * defect(e));
+            let mut trial_cost = tried.as_ref().map_or(f64::INFINITY, |e| e.cost);
+            let mut trial_defect = tried.as_ref().map_or(f64::INFINITY, defect);
+            // Second-order correction (Nocedal & Wright, Numerical Optimization, §15.4): the
+            // linearized gaps are closed but the curvature of the segment ends leaves new ones,
+            // which the exact penalty charges in full, so good steps lose half their predicted
+            // decrease and the damping grows (the Maratos effect: linear convergence). The
+            // smallest correction that closes the gaps the step left restores the decrease.
+            if let Some(e) = &tried {
+                if merit - trial_merit < 0.75 * predicted && defect(e) > 0.0 {
+                    if let Some((correction, _)) = kkt.solve(None, &e.constraints) {
+                        let corrected: Vec<f64> = trial
+                            .iter()
+                            .zip(correction.iter())
+                            .map(|(a, b)| a + b)
+                            .collect();
+                        evaluations += 1;
+                        if let Some(c) = attempt(&corrected)? {
+                            if c.cost + penalty * defect(&c) < trial_merit {
+                                trial_merit = c.cost + penalty * defect(&c);
+                                trial_cost = c.cost;
+                                trial_defect = defect(&c);
+                                trial = corrected;
+                            }
+                        }
+                    }
+                }
+            }
             if trial_merit < merit {
                 let decrease = merit - trial_merit;
-                let ratio = if predicted > 0.0 {
+                // How well the model predicted: the merit's ratio, or the cost's alone when
+                // that is better (the penalty part of the merit counts gaps of second order
+                // that the correction closes, and says nothing of the Gauss–Newton model).
+                let merit_ratio = if predicted > 0.0 {
                     decrease / predicted
                 } else {
                     1.0
                 };
+                let cost_ratio = if model_decrease > 0.0 {
+                    (current.cost - trial_cost) / model_decrease
+                } else {
+                    f64::NEG_INFINITY
+                };
+                let ratio = if trial_defect <= defect(&current) {
+                    merit_ratio.max(cost_ratio)
+                } else {
+                    merit_ratio
+                };
                 z = trial;
                 evaluations += 1;
+                let previous_cost = current.cost;
                 current = prepared.evaluate(&z, true, false)?;
                 damping *= (1.0 - (2.0 * ratio - 1.0).powi(3)).max(1.0 / 3.0);
                 growth = 2.0;
-                let met = current
-                    .constraints
-                    .iter()
-                    .all(|c| c.abs() <= CONTINUITY_TOLERANCE);
-                last_decrease = decrease;
-                if met && decrease <= self.settings.tolerance * trial_merit.max(1e-300) {
+                let met = closed(&current);
+                // Once the gaps are negligible, the step's change of the cost itself (not of
+                // the merit, whose penalty part only measures gaps already closed) decides.
+                last_decrease = (previous_cost - current.cost).abs();
+                let scale = current.cost.max(noise_cost);
+                if met && last_decrease <= self.settings.tolerance * scale {
                     converged = true;
                 }
             } else {
@@ -798,7 +854,9 @@ impl Fit {
                 // No step lowers the merit any more: a minimum to rounding if the last steps
                 // were already negligible, else the fit is stuck (reported as not converged).
                 if damping > 1e12 {
-                    converged = last_decrease <= 1e3 * self.settings.tolerance * merit;
+                    converged = closed(&current)
+                        && last_decrease
+                            <= 1e3 * self.settings.tolerance * current.cost.max(noise_cost);
                     break;
                 }
             }
@@ -972,45 +1030,71 @@ impl Fit {
 /// [S H S + λ I, (C S)ᵀ; C S, 0] [y; ν] = [−S g; −c],  δ = S y,
 ///
 /// in unknowns scaled by S = diag(1/√H_ii) (λ dimensionless, the solve well conditioned
-/// whatever the units). The step meets the linearized continuity constraints exactly (the
-/// damping shortens it only within them). Returns δ and the multipliers ν, or None when the
-/// system is singular.
-fn constrained_step(at: &Evaluation, damping: f64) -> Option<(DVector<f64>, Vec<f64>)> {
-    let h = &at.hessian;
-    let q = h.nrows();
-    let m = at.constraints.len();
-    let largest = (0..q).map(|i| h[(i, i)]).fold(0.0, f64::max).max(1e-300);
-    let scale: Vec<f64> = (0..q)
-        .map(|i| 1.0 / h[(i, i)].max(1e-12 * largest).sqrt())
-        .collect();
-    let mut kkt = DMatrix::zeros(q + m, q + m);
-    for a in 0..q {
-        for b in 0..q {
-            kkt[(a, b)] = h[(a, b)] * scale[a] * scale[b];
+/// whatever the units), factored once. The step meets the linearized continuity constraints
+/// exactly (the damping shortens it only within them); the same matrix with g = 0 and the gaps
+/// left after a step gives that step's second-order correction.
+struct Kkt {
+    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    scale: Vec<f64>,
+}
+
+impl Kkt {
+    /// The system at `at` with damping λ = `damping`.
+    fn new(at: &Evaluation, damping: f64) -> Self {
+        let h = &at.hessian;
+        let q = h.nrows();
+        let m = at.constraints.len();
+        let largest = (0..q).map(|i| h[(i, i)]).fold(0.0, f64::max).max(1e-300);
+        let scale: Vec<f64> = (0..q)
+            .map(|i| 1.0 / h[(i, i)].max(1e-12 * largest).sqrt())
+            .collect();
+        let mut kkt = DMatrix::zeros(q + m, q + m);
+        for a in 0..q {
+            for b in 0..q {
+                kkt[(a, b)] = h[(a, b)] * scale[a] * scale[b];
+            }
+            kkt[(a, a)] += damping;
         }
-        kkt[(a, a)] += damping;
-    }
-    let c = &at.constraint_jacobian;
-    for r in 0..m {
-        for b in 0..q {
-            let v = c[(r, b)] * scale[b];
-            kkt[(q + r, b)] = v;
-            kkt[(b, q + r)] = v;
+        let c = &at.constraint_jacobian;
+        for r in 0..m {
+            for b in 0..q {
+                let v = c[(r, b)] * scale[b];
+                kkt[(q + r, b)] = v;
+                kkt[(b, q + r)] = v;
+            }
+        }
+        Kkt {
+            lu: kkt.lu(),
+            scale,
         }
     }
-    let mut rhs = DVector::zeros(q + m);
-    for a in 0..q {
-        rhs[a] = -at.gradient[a] * scale[a];
+
+    /// δ and the multipliers ν for the right-hand side (−S g, −`gaps`), g = 0 when `gradient`
+    /// is None (the correction that closes `gaps` at least cost); None when the system is
+    /// singular.
+    fn solve(
+        &self,
+        gradient: Option<&DVector<f64>>,
+        gaps: &[f64],
+    ) -> Option<(DVector<f64>, Vec<f64>)> {
+        let q = self.scale.len();
+        let m = gaps.len();
+        let mut rhs = DVector::zeros(q + m);
+        if let Some(g) = gradient {
+            for a in 0..q {
+                rhs[a] = -g[a] * self.scale[a];
+            }
+        }
+        for r in 0..m {
+            rhs[q + r] = -gaps[r];
+        }
+        let solution = self.lu.solve(&rhs)?;
+        if solution.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let step = DVector::from_fn(q, |a, _| solution[a] * self.scale[a]);
+        Some((step, solution.rows(q, m).iter().copied().collect()))
     }
-    for r in 0..m {
-        rhs[q + r] = -at.constraints[r];
-    }
-    let solution = kkt.lu().solve(&rhs)?;
-    if solution.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    let step = DVector::from_fn(q, |a, _| solution[a] * scale[a]);
-    Some((step, solution.rows(q, m).iter().copied().collect()))
 }
 
 /// The parameters' covariance σ² [K⁻¹]_pp of the constrained least-squares problem (K the KKT
