@@ -21,6 +21,7 @@
 //! unknowns for a minute at 100 Hz), the Huber weights enter as iteratively reweighted least
 //! squares, and the covariance needs the same blocks.
 
+mod kkt;
 mod log;
 
 use std::ops::ControlFlow;
@@ -30,6 +31,8 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 pub use log::{Log, TORQUE_COLUMNS, WHEEL_SPEED_COLUMNS};
+
+use kkt::Kkt;
 
 use crate::error::{Error, Result};
 use crate::input::{bytes, MAX_CSV_BYTES, MAX_TOML_BYTES};
@@ -760,10 +763,11 @@ impl Fit {
         // The cost the given noise alone would leave (½ per residual): the scale of a negligible
         // decrease when the log fits better than its noise, as a noise-free log does.
         let noise_cost = 0.5 * current.rows as f64;
+        let order = prepared.band_order();
         let mut iterations = 0;
         while iterations < self.settings.max_iterations {
             iterations += 1;
-            let kkt = Kkt::new(&current, damping);
+            let kkt = Kkt::new(&current, damping, p, &order);
             let Some((step, multipliers)) =
                 kkt.solve(Some(&current.gradient), &current.constraints)
             else {
@@ -913,7 +917,7 @@ impl Fit {
         let slopes: Vec<f64> = (0..p)
             .map(|j| prepared.transforms[j].value(z[j]).1)
             .collect();
-        let (covariance, singular) = covariance(at, p, variance, &slopes);
+        let (covariance, singular) = covariance(at, p, &prepared.band_order(), variance, &slopes);
         let mut standard_errors = Vec::with_capacity(p);
         let mut identifiable = Vec::with_capacity(p);
         let mut warnings = Vec::new();
@@ -1025,78 +1029,6 @@ impl Fit {
     }
 }
 
-/// The constrained Gauss–Newton step with Marquardt's damping λ: the KKT system
-///
-/// [S H S + λ I, (C S)ᵀ; C S, 0] [y; ν] = [−S g; −c],  δ = S y,
-///
-/// in unknowns scaled by S = diag(1/√H_ii) (λ dimensionless, the solve well conditioned
-/// whatever the units), factored once. The step meets the linearized continuity constraints
-/// exactly (the damping shortens it only within them); the same matrix with g = 0 and the gaps
-/// left after a step gives that step's second-order correction.
-struct Kkt {
-    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
-    scale: Vec<f64>,
-}
-
-impl Kkt {
-    /// The system at `at` with damping λ = `damping`.
-    fn new(at: &Evaluation, damping: f64) -> Self {
-        let h = &at.hessian;
-        let q = h.nrows();
-        let m = at.constraints.len();
-        let largest = (0..q).map(|i| h[(i, i)]).fold(0.0, f64::max).max(1e-300);
-        let scale: Vec<f64> = (0..q)
-            .map(|i| 1.0 / h[(i, i)].max(1e-12 * largest).sqrt())
-            .collect();
-        let mut kkt = DMatrix::zeros(q + m, q + m);
-        for a in 0..q {
-            for b in 0..q {
-                kkt[(a, b)] = h[(a, b)] * scale[a] * scale[b];
-            }
-            kkt[(a, a)] += damping;
-        }
-        let c = &at.constraint_jacobian;
-        for r in 0..m {
-            for b in 0..q {
-                let v = c[(r, b)] * scale[b];
-                kkt[(q + r, b)] = v;
-                kkt[(b, q + r)] = v;
-            }
-        }
-        Kkt {
-            lu: kkt.lu(),
-            scale,
-        }
-    }
-
-    /// δ and the multipliers ν for the right-hand side (−S g, −`gaps`), g = 0 when `gradient`
-    /// is None (the correction that closes `gaps` at least cost); None when the system is
-    /// singular.
-    fn solve(
-        &self,
-        gradient: Option<&DVector<f64>>,
-        gaps: &[f64],
-    ) -> Option<(DVector<f64>, Vec<f64>)> {
-        let q = self.scale.len();
-        let m = gaps.len();
-        let mut rhs = DVector::zeros(q + m);
-        if let Some(g) = gradient {
-            for a in 0..q {
-                rhs[a] = -g[a] * self.scale[a];
-            }
-        }
-        for r in 0..m {
-            rhs[q + r] = -gaps[r];
-        }
-        let solution = self.lu.solve(&rhs)?;
-        if solution.iter().any(|v| !v.is_finite()) {
-            return None;
-        }
-        let step = DVector::from_fn(q, |a, _| solution[a] * self.scale[a]);
-        Some((step, solution.rows(q, m).iter().copied().collect()))
-    }
-}
-
 /// The parameters' covariance σ² [K⁻¹]_pp of the constrained least-squares problem (K the KKT
 /// matrix of the Gauss–Newton step without damping, so the segment states are marginalized out
 /// and the continuity constraints hold), in the parameters' own units (`slopes` = dp/du), and
@@ -1105,6 +1037,7 @@ impl Kkt {
 fn covariance(
     at: &Evaluation,
     p: usize,
+    order: &[usize],
     variance: f64,
     slopes: &[f64],
 ) -> (DMatrix<f64>, Vec<bool>) {
@@ -1115,35 +1048,22 @@ fn covariance(
     let mut singular: Vec<bool> = (0..p)
         .map(|j| h[(j, j)] <= 1e-24 * largest || h[(j, j)].is_nan())
         .collect();
-    let scale: Vec<f64> = (0..q)
-        .map(|i| 1.0 / h[(i, i)].max(1e-12 * largest).sqrt())
-        .collect();
     // A tiny ridge keeps K invertible when a direction carries no information; such a
     // direction then shows as a huge variance, flagged below.
     let ridge = 1e-12;
-    let mut kkt = DMatrix::zeros(q + m, q + m);
-    for a in 0..q {
-        for b in 0..q {
-            kkt[(a, b)] = h[(a, b)] * scale[a] * scale[b];
-        }
-        kkt[(a, a)] += ridge;
-    }
-    let c = &at.constraint_jacobian;
-    for r in 0..m {
-        for b in 0..q {
-            let v = c[(r, b)] * scale[b];
-            kkt[(q + r, b)] = v;
-            kkt[(b, q + r)] = v;
-        }
-    }
-    let mut unit = DMatrix::zeros(q + m, p);
+    let kkt = Kkt::new(at, ridge, p, order);
+    let mut inverse = DMatrix::from_element(p, p, f64::NAN);
+    let mut unit = vec![0.0; q + m];
     for j in 0..p {
-        unit[(j, j)] = 1.0;
+        unit[j] = 1.0;
+        if let Some(column) = kkt.solve_scaled(&unit) {
+            for a in 0..p {
+                inverse[(a, j)] = column[a];
+            }
+        }
+        unit[j] = 0.0;
     }
-    let inverse = kkt
-        .lu()
-        .solve(&unit)
-        .unwrap_or_else(|| DMatrix::from_element(q + m, p, f64::NAN));
+    let scale: Vec<f64> = (0..p).map(|j| kkt.scale(j)).collect();
     let mut covariance = DMatrix::from_fn(p, p, |a, b| {
         variance * inverse[(a, b)] * scale[a] * scale[b] * slopes[a] * slopes[b]
     });
@@ -1616,6 +1536,24 @@ impl Prepared {
             }
         }
         Ok(out)
+    }
+
+    /// The KKT indices of the segment states and the continuity multipliers in band order:
+    /// each segment's start state, then its constraint's multipliers if it continues (the
+    /// parameters, the first unknowns, border the band and are not in it).
+    fn band_order(&self) -> Vec<usize> {
+        let (p, n) = (self.keys.len(), self.layout.len());
+        let q = p + n * self.shots.len();
+        let mut order = Vec::with_capacity(n * (self.shots.len() + self.links()));
+        let mut link = 0;
+        for (j, shot) in self.shots.iter().enumerate() {
+            order.extend(p + j * n..p + (j + 1) * n);
+            if shot.continues {
+                order.extend(q + link * n..q + (link + 1) * n);
+                link += 1;
+            }
+        }
+        order
     }
 
     /// Segments followed by a segment that continues them (a continuity constraint each).
