@@ -227,6 +227,17 @@ pub(crate) struct DynamicTerms<const U: usize, S: Real = f64> {
     pub friction: SVector<S, U>,
 }
 
+/// a bᵀ, entry (i, j) = a_i b_j: what nalgebra's `a * b.transpose()` gives (bit for bit in
+/// f64), without the generic product's multiplications by one (a dual number's are full
+/// products) and its calls.
+#[inline(always)]
+pub(crate) fn outer<const U: usize, S: Real>(
+    a: &SVector<S, U>,
+    b: &SVector<S, U>,
+) -> SMatrix<S, U, U> {
+    SMatrix::from_fn(|i, j| a[i] * b[j])
+}
+
 impl<const U: usize, S: Real> DynamicTerms<U, S> {
     fn zero() -> Self {
         DynamicTerms {
@@ -691,8 +702,8 @@ impl<P: Real> Model<P> {
                 // inertia (Ψ̇ = h·u/d) across h; minus the kingpin point mass already in M̄, n̄v.
                 let (spin_mass, yaw_mass) = (S::from(site.spin_mass), S::from(site.yaw_mass));
                 let yaw_excess = S::from(site.yaw_mass - site.mass);
-                terms.swivel_mass += along * along.transpose() * spin_mass
-                    + across * across.transpose() * yaw_excess;
+                terms.swivel_mass +=
+                    outer(along, along) * spin_mass + outer(across, across) * yaw_excess;
                 terms.swivel_bias += along * (mass * centripetal + spin_mass * along_acceleration)
                     + across
                         * (yaw_excess * caster.bias_across

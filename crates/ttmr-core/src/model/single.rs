@@ -11,7 +11,7 @@
 
 use nalgebra::{Matrix2, SVector, Vector2};
 
-use super::{CasterKinematics, CasterSite, DynamicTerms, Dynamics, Evaluation, Model};
+use super::{outer, CasterKinematics, CasterSite, DynamicTerms, Dynamics, Evaluation, Model};
 use crate::scalar::Real;
 use crate::state::{THETA_N, THETA_Q, X_N, Y_N};
 use crate::vehicle::MAX_TRAILERS;
@@ -187,7 +187,7 @@ fn add_point_mass<const U: usize, S: Real>(
     mass: S,
     p: &Point<U, S>,
 ) {
-    terms.mass += (p.along * p.along.transpose() + p.across * p.across.transpose()) * mass;
+    terms.mass += (outer(&p.along, &p.along) + outer(&p.across, &p.across)) * mass;
     terms.bias += (p.along * p.bias.x + p.across * p.bias.y) * mass;
 }
 
@@ -199,7 +199,7 @@ fn add_rotor<const U: usize, S: Real>(
     row: &SVector<S, U>,
     bias: S,
 ) {
-    terms.mass += row * row.transpose() * inertia;
+    terms.mass += outer(row, row) * inertia;
     terms.bias += row * (inertia * bias);
 }
 
