@@ -1426,31 +1426,24 @@ impl Prepared {
                 Vec::new()
             },
         };
-        let seeds: Vec<&str> = self.seeds.iter().map(String::as_str).collect();
-        let seed_count = seeds.len();
-        let mut trajectory = Trajectory::new();
+        let seed_count = self.seeds.len();
+        // Segments replay a batch at a time, one per worker thread, and are accumulated in
+        // order: the result does not depend on the thread count, and only a batch's
+        // sensitivities are held at once.
+        let batch = replay_batch();
+        let mut replays = Vec::new().into_iter();
         let mut index = Vec::with_capacity(p + 2 * n);
         let mut row = Vec::with_capacity(p + 2 * n);
         for (j, shot) in self.shots.iter().enumerate() {
+            if j % batch == 0 {
+                let batch_end = (j + batch).min(self.shots.len());
+                replays = self
+                    .replay_shots(&stepper, z, jacobian, j..batch_end)?
+                    .into_iter();
+            }
+            let (states, derivatives) = replays.next().expect("one replay per segment");
             let offset = p + j * n;
-            let start = &z[offset..offset + n];
             let samples = shot.last - shot.first + 1;
-            let times = &self.times[shot.log][shot.first..=shot.last];
-            let inputs = &self.inputs[shot.log][shot.first..shot.last];
-            // States (samples × n) and, with the Jacobian, ∂x/∂(p, x_0) (samples × n × seeds).
-            let (states, derivatives): (Vec<f64>, Vec<f64>) = if samples < 2 {
-                let mut d = vec![0.0; n * seed_count];
-                for i in 0..n {
-                    d[i * seed_count + p + i] = 1.0;
-                }
-                (start.to_vec(), d)
-            } else if jacobian {
-                let s = stepper.replay_sensitivities(start, times, inputs, &seeds)?;
-                (s.states, s.values)
-            } else {
-                stepper.replay(start, times, inputs, &mut trajectory)?;
-                (trajectory.states().flatten().copied().collect(), Vec::new())
-            };
             let end = if shot.continues { samples - 1 } else { samples };
             index.clear();
             index.extend(0..p);
@@ -1556,6 +1549,60 @@ impl Prepared {
         order
     }
 
+    /// The replays of the segments `range` from their start states in `z`: the states
+    /// (samples × n) and, with the Jacobian, ∂x/∂(p, x_0) (samples × n × seeds). The segments
+    /// are independent, so with the `parallel` feature they run on rayon's pool; the results
+    /// are the same, in segment order, whatever the thread count.
+    fn replay_shots(
+        &self,
+        stepper: &Stepper,
+        z: &[f64],
+        jacobian: bool,
+        range: std::ops::Range<usize>,
+    ) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
+        let (p, n) = (self.keys.len(), self.layout.len());
+        let seeds: Vec<&str> = self.seeds.iter().map(String::as_str).collect();
+        let replay = |(j, shot): (usize, &Shot)| -> Result<(Vec<f64>, Vec<f64>)> {
+            let offset = p + j * n;
+            let start = &z[offset..offset + n];
+            let times = &self.times[shot.log][shot.first..=shot.last];
+            let inputs = &self.inputs[shot.log][shot.first..shot.last];
+            if shot.last == shot.first {
+                let mut d = vec![0.0; n * seeds.len()];
+                for i in 0..n {
+                    d[i * seeds.len() + p + i] = 1.0;
+                }
+                Ok((start.to_vec(), d))
+            } else if jacobian {
+                let s = stepper.replay_sensitivities(start, times, inputs, &seeds)?;
+                Ok((s.states, s.values))
+            } else {
+                let mut trajectory = Trajectory::new();
+                stepper.replay(start, times, inputs, &mut trajectory)?;
+                Ok((trajectory.states().flatten().copied().collect(), Vec::new()))
+            }
+        };
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            let first = range.start;
+            self.shots[range]
+                .par_iter()
+                .enumerate()
+                .map(|(k, shot)| replay((first + k, shot)))
+                .collect()
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let first = range.start;
+            self.shots[range]
+                .iter()
+                .enumerate()
+                .map(|(k, shot)| replay((first + k, shot)))
+                .collect()
+        }
+    }
+
     /// Segments followed by a segment that continues them (a continuity constraint each).
     fn links(&self) -> usize {
         self.shots.iter().filter(|s| s.continues).count()
@@ -1618,6 +1665,19 @@ type Entry = (usize, f64);
 
 /// Adds one weighted row of the Jacobian (non-zero at `index`) with residual `r` to the
 /// normal equations.
+/// Segments replayed at once: one per thread of rayon's pool (`RAYON_NUM_THREADS`), one
+/// without the `parallel` feature.
+fn replay_batch() -> usize {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::current_num_threads().max(1)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        1
+    }
+}
+
 fn accumulate(out: &mut Evaluation, index: &[usize], row: &[f64], r: f64, weight: f64) {
     for (a, &ia) in index.iter().enumerate() {
         let wa = weight * row[a];
