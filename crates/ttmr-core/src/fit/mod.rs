@@ -880,7 +880,10 @@ impl Fit {
                 break;
             }
         }
-        let last = prepared.evaluate(&z, true, true)?;
+        // The normal equations at z are the last accepted point's; only the residuals are
+        // still wanted (a replay without the sensitivities).
+        let mut last = current;
+        last.residuals = prepared.evaluate(&z, false, true)?.residuals;
         evaluations += 1;
         let estimates: Vec<f64> = (0..p)
             .map(|j| prepared.transforms[j].value(z[j]).0)
