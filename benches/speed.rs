@@ -1,6 +1,7 @@
 //! Right-hand side per variant and layout, one RK4 step, one control tick with the Kanayama
 //! controller (RK4 step + controller + recording, measured as a 1 s run per 1,000 ticks), one DP5
-//! integration of paper-sharp-turns, full runs of the bundled scenarios, batch throughput.
+//! integration of paper-sharp-turns, full runs of the bundled scenarios, batch throughput, the
+//! bundled fit (examples/fit: 5 parameters, a 60 s log at 100 Hz) on one and two threads.
 //! `cargo bench --bench speed`; numbers and their meaning: docs/performance.md.
 
 use std::hint::black_box;
@@ -241,6 +242,31 @@ fn runs(c: &mut Criterion) {
     group.finish();
 }
 
+fn fit(c: &mut Criterion) {
+    let dir = format!("{}/examples/fit", env!("CARGO_MANIFEST_DIR"));
+    let loader = |path: &str| std::fs::read_to_string(format!("{dir}/{path}"));
+    let text = loader("fit.toml").expect("fit file");
+    let fit = ttmr::fit::Fit::from_toml_str(&text, "fit.toml", &loader).expect("fit");
+    let mut group = c.benchmark_group("fit");
+    group.sample_size(10);
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        group.bench_function(format!("example-60s-5-parameters/threads={threads}"), |b| {
+            b.iter(|| {
+                let report = pool
+                    .install(|| fit.run(&mut |_| std::ops::ControlFlow::Continue(())))
+                    .expect("fit");
+                assert!(report.converged && report.iterations <= 20);
+                report
+            })
+        });
+    }
+    group.finish();
+}
+
 criterion_group!(
     benches,
     right_hand_side,
@@ -248,6 +274,7 @@ criterion_group!(
     steps,
     ticks,
     runs,
-    batch
+    batch,
+    fit
 );
 criterion_main!(benches);

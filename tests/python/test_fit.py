@@ -174,6 +174,30 @@ def test_a_cli_trajectory_csv_is_a_log(
         assert result.estimates[key] == pytest.approx(true, rel=1e-3), key
 
 
+def test_a_cli_trajectory_parquet_read_by_pandas_is_a_log(
+    truth: ttmr.Scenario, guess: ttmr.Scenario, tmp_path: Path
+) -> None:
+    # docs/fit.md: ttmr reads CSV log files; a Parquet log goes in as a DataFrame.
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    cli = cli_binary()
+    if cli is None or not cli.is_file():
+        pytest.skip("the ttmr CLI is not built: set TTMR_BIN or build target/release/ttmr")
+    scenario_file = tmp_path / "truth.toml"
+    scenario_file.write_text(truth.to_toml())
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [cli, "run", scenario_file, "--out", out, "--parquet"], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    log = pd.read_parquet(out / "trajectory.parquet")
+    assert list(log.columns) == list(pd.read_csv(out / "trajectory.csv").columns)
+    result = ttmr.fit(guess, log, KEYS, BOUNDS)
+    assert result.converged, result.warnings
+    for key, true in TRUE_VALUES.items():
+        assert result.estimates[key] == pytest.approx(true, rel=1e-3), key
+
+
 @pytest.fixture(scope="module")
 def short_log(clean: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {name: column[:200] for name, column in clean.items()}
