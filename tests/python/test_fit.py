@@ -151,19 +151,25 @@ def test_recovers_the_truth_from_a_dataframe_and_a_dict(
     assert len(ttmr.run(fitted.scenario)) > 0
 
 
-def test_a_cli_trajectory_csv_is_a_log(
-    truth: ttmr.Scenario, guess: ttmr.Scenario, tmp_path: Path
-) -> None:
+def run_cli(scenario: ttmr.Scenario, tmp_path: Path, *flags: str) -> Path:
+    """`ttmr run` of `scenario` (skips without the CLI); returns its output folder."""
     cli = cli_binary()
     if cli is None or not cli.is_file():
         pytest.skip("the ttmr CLI is not built: set TTMR_BIN or build target/release/ttmr")
-    scenario_file = tmp_path / "truth.toml"
-    scenario_file.write_text(truth.to_toml())
+    scenario_file = tmp_path / "scenario.toml"
+    scenario_file.write_text(scenario.to_toml())
     out = tmp_path / "out"
     done = subprocess.run(
-        [cli, "run", scenario_file, "--out", out], capture_output=True, text=True
+        [cli, "run", scenario_file, "--out", out, *flags], capture_output=True, text=True
     )
     assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_a_cli_trajectory_csv_is_a_log(
+    truth: ttmr.Scenario, guess: ttmr.Scenario, tmp_path: Path
+) -> None:
+    out = run_cli(truth, tmp_path)
     guess_file = tmp_path / "guess.toml"
     guess_file.write_text(guess.to_toml())
     # The scenario as a path, the log as a path (every column of trajectory.csv), no noise.
@@ -180,16 +186,7 @@ def test_a_cli_trajectory_parquet_read_by_pandas_is_a_log(
     # docs/fit.md: ttmr reads CSV log files; a Parquet log goes in as a DataFrame.
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
-    cli = cli_binary()
-    if cli is None or not cli.is_file():
-        pytest.skip("the ttmr CLI is not built: set TTMR_BIN or build target/release/ttmr")
-    scenario_file = tmp_path / "truth.toml"
-    scenario_file.write_text(truth.to_toml())
-    out = tmp_path / "out"
-    done = subprocess.run(
-        [cli, "run", scenario_file, "--out", out, "--parquet"], capture_output=True, text=True
-    )
-    assert done.returncode == 0, done.stderr
+    out = run_cli(truth, tmp_path, "--parquet")
     log = pd.read_parquet(out / "trajectory.parquet")
     assert list(log.columns) == list(pd.read_csv(out / "trajectory.csv").columns)
     result = ttmr.fit(guess, log, KEYS, BOUNDS)

@@ -1565,7 +1565,8 @@ impl Prepared {
     ) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
         let (p, n) = (self.keys.len(), self.layout.len());
         let seeds: Vec<&str> = self.seeds.iter().map(String::as_str).collect();
-        let replay = |(j, shot): (usize, &Shot)| -> Result<(Vec<f64>, Vec<f64>)> {
+        let replay = |j: usize| -> Result<(Vec<f64>, Vec<f64>)> {
+            let shot = &self.shots[j];
             let offset = p + j * n;
             let start = &z[offset..offset + n];
             let times = &self.times[shot.log][shot.first..=shot.last];
@@ -1588,21 +1589,11 @@ impl Prepared {
         #[cfg(feature = "parallel")]
         {
             use rayon::prelude::*;
-            let first = range.start;
-            self.shots[range]
-                .par_iter()
-                .enumerate()
-                .map(|(k, shot)| replay((first + k, shot)))
-                .collect()
+            range.into_par_iter().map(replay).collect()
         }
         #[cfg(not(feature = "parallel"))]
         {
-            let first = range.start;
-            self.shots[range]
-                .iter()
-                .enumerate()
-                .map(|(k, shot)| replay((first + k, shot)))
-                .collect()
+            range.map(replay).collect()
         }
     }
 
