@@ -116,12 +116,12 @@ impl BandLu {
 /// whatever the units), factored once. The step meets the linearized continuity constraints
 /// exactly (the damping shortens it only within them); the same matrix with g = 0 and the gaps
 /// left after a step gives that step's second-order correction.
-pub(super) struct Kkt {
+pub(super) struct Kkt<'a> {
     scale: Vec<f64>,
     /// The parameters (the first p unknowns).
     parameters: usize,
     /// The band's rows in KKT indices (segment states and multipliers, interleaved).
-    order: Vec<usize>,
+    order: &'a [usize],
     factors: Option<Factors>,
 }
 
@@ -134,10 +134,15 @@ struct Factors {
     schur: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
 }
 
-impl Kkt {
+impl<'a> Kkt<'a> {
     /// The system at `at` with damping λ = `damping`, for `parameters` parameters and the
     /// band order `order` (every other unknown and multiplier, in KKT indices, each once).
-    pub(super) fn new(at: &Evaluation, damping: f64, parameters: usize, order: &[usize]) -> Self {
+    pub(super) fn new(
+        at: &Evaluation,
+        damping: f64,
+        parameters: usize,
+        order: &'a [usize],
+    ) -> Self {
         let h = &at.hessian;
         let q = h.nrows();
         let m = at.constraints.len();
@@ -210,7 +215,7 @@ impl Kkt {
         Kkt {
             scale,
             parameters: p,
-            order: order.to_vec(),
+            order,
             factors,
         }
     }

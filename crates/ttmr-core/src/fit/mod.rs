@@ -1433,101 +1433,103 @@ impl Prepared {
         // Segments replay a batch at a time, one per worker thread, and are accumulated in
         // order: the result does not depend on the thread count, and only a batch's
         // sensitivities are held at once.
+        // Segments replay a batch at a time, one per worker thread, and are accumulated in
+        // order: the result does not depend on the thread count, and only a batch's
+        // sensitivities are held at once.
         let batch = replay_batch();
-        let mut replays = Vec::new().into_iter();
         let mut index = Vec::with_capacity(p + 2 * n);
         let mut row = Vec::with_capacity(p + 2 * n);
-        for (j, shot) in self.shots.iter().enumerate() {
-            if j % batch == 0 {
-                let batch_end = (j + batch).min(self.shots.len());
-                replays = self
-                    .replay_shots(&stepper, z, jacobian, j..batch_end)?
-                    .into_iter();
-            }
-            let (states, derivatives) = replays.next().expect("one replay per segment");
-            let offset = p + j * n;
-            let samples = shot.last - shot.first + 1;
-            let end = if shot.continues { samples - 1 } else { samples };
-            index.clear();
-            index.extend(0..p);
-            index.extend(offset..offset + n);
-            for local in 0..end {
-                let k = shot.first + local;
-                let x = &states[local * n..(local + 1) * n];
-                for (s, signal) in self.signals.iter().enumerate() {
-                    let Some(logged) = &self.observed[shot.log][s] else {
-                        continue;
-                    };
-                    let y = logged[k];
-                    if !y.is_finite() {
-                        continue;
+        for first in (0..self.shots.len()).step_by(batch) {
+            let range = first..(first + batch).min(self.shots.len());
+            let replays = self.replay_shots(&stepper, z, jacobian, range.clone())?;
+            for (j, (states, derivatives)) in range.zip(replays) {
+                let shot = &self.shots[j];
+                let offset = p + j * n;
+                let samples = shot.last - shot.first + 1;
+                let end = if shot.continues { samples - 1 } else { samples };
+                index.clear();
+                index.extend(0..p);
+                index.extend(offset..offset + n);
+                for local in 0..end {
+                    let k = shot.first + local;
+                    let x = &states[local * n..(local + 1) * n];
+                    for (s, signal) in self.signals.iter().enumerate() {
+                        let Some(logged) = &self.observed[shot.log][s] else {
+                            continue;
+                        };
+                        let y = logged[k];
+                        if !y.is_finite() {
+                            continue;
+                        }
+                        let (h, dx, dp) = self.observe(signal.observation, x, r_pn, r_qp);
+                        let raw = if signal.angle { wrap(h - y) } else { h - y };
+                        let r = raw / signal.noise;
+                        if keep {
+                            out.residuals[shot.log][s][k] = raw;
+                        }
+                        let weight = match self.loss() {
+                            (Loss::Huber, c) if r.abs() > c => c / r.abs(),
+                            _ => 1.0,
+                        };
+                        out.cost += match self.loss() {
+                            (Loss::Huber, c) if r.abs() > c => c * r.abs() - 0.5 * c * c,
+                            _ => 0.5 * r * r,
+                        };
+                        out.weighted_squares += weight * r * r;
+                        out.rows += 1;
+                        if !jacobian {
+                            continue;
+                        }
+                        row.clear();
+                        let d = |i: usize, seed: usize| {
+                            derivatives[(local * n + i) * seed_count + seed]
+                        };
+                        for (jp, slope) in slopes.iter().enumerate() {
+                            let mut value: f64 = dx
+                                .iter()
+                                .filter(|e| e.0 != usize::MAX)
+                                .map(|&(i, c)| c * d(i, jp))
+                                .sum();
+                            value += dp
+                                .iter()
+                                .filter(|(k, _)| *k == jp)
+                                .map(|(_, c)| c)
+                                .sum::<f64>();
+                            row.push(value * slope / signal.noise);
+                        }
+                        for m in 0..n {
+                            let value: f64 = dx
+                                .iter()
+                                .filter(|e| e.0 != usize::MAX)
+                                .map(|&(i, c)| c * d(i, p + m))
+                                .sum();
+                            row.push(value / signal.noise);
+                        }
+                        accumulate(&mut out, &index, &row, r, weight);
                     }
-                    let (h, dx, dp) = self.observe(signal.observation, x, r_pn, r_qp);
-                    let raw = if signal.angle { wrap(h - y) } else { h - y };
-                    let r = raw / signal.noise;
-                    if keep {
-                        out.residuals[shot.log][s][k] = raw;
-                    }
-                    let weight = match self.loss() {
-                        (Loss::Huber, c) if r.abs() > c => c / r.abs(),
-                        _ => 1.0,
-                    };
-                    out.cost += match self.loss() {
-                        (Loss::Huber, c) if r.abs() > c => c * r.abs() - 0.5 * c * c,
-                        _ => 0.5 * r * r,
-                    };
-                    out.weighted_squares += weight * r * r;
-                    out.rows += 1;
-                    if !jacobian {
-                        continue;
-                    }
-                    row.clear();
-                    let d =
-                        |i: usize, seed: usize| derivatives[(local * n + i) * seed_count + seed];
-                    for (jp, slope) in slopes.iter().enumerate() {
-                        let mut value: f64 = dx
-                            .iter()
-                            .filter(|e| e.0 != usize::MAX)
-                            .map(|&(i, c)| c * d(i, jp))
-                            .sum();
-                        value += dp
-                            .iter()
-                            .filter(|(k, _)| *k == jp)
-                            .map(|(_, c)| c)
-                            .sum::<f64>();
-                        row.push(value * slope / signal.noise);
-                    }
-                    for m in 0..n {
-                        let value: f64 = dx
-                            .iter()
-                            .filter(|e| e.0 != usize::MAX)
-                            .map(|&(i, c)| c * d(i, p + m))
-                            .sum();
-                        row.push(value / signal.noise);
-                    }
-                    accumulate(&mut out, &index, &row, r, weight);
                 }
-            }
-            if shot.continues {
-                let next = offset + n;
-                let x = &states[(samples - 1) * n..samples * n];
-                for i in 0..n {
-                    let gap = x[i] - z[next + i];
-                    let row = out.constraints.len();
-                    out.constraints
-                        .push(if self.angles[i] { wrap(gap) } else { gap });
-                    if !jacobian {
-                        continue;
+                if shot.continues {
+                    let next = offset + n;
+                    let x = &states[(samples - 1) * n..samples * n];
+                    for i in 0..n {
+                        let gap = x[i] - z[next + i];
+                        let row = out.constraints.len();
+                        out.constraints
+                            .push(if self.angles[i] { wrap(gap) } else { gap });
+                        if !jacobian {
+                            continue;
+                        }
+                        let d =
+                            |seed: usize| derivatives[((samples - 1) * n + i) * seed_count + seed];
+                        let c = &mut out.constraint_jacobian;
+                        for jp in 0..p {
+                            c[(row, jp)] = d(jp) * slopes[jp];
+                        }
+                        for m in 0..n {
+                            c[(row, offset + m)] = d(p + m);
+                        }
+                        c[(row, next + i)] = -1.0;
                     }
-                    let d = |seed: usize| derivatives[((samples - 1) * n + i) * seed_count + seed];
-                    let c = &mut out.constraint_jacobian;
-                    for jp in 0..p {
-                        c[(row, jp)] = d(jp) * slopes[jp];
-                    }
-                    for m in 0..n {
-                        c[(row, offset + m)] = d(p + m);
-                    }
-                    c[(row, next + i)] = -1.0;
                 }
             }
         }
@@ -1657,8 +1659,6 @@ const NONE: Entry = (usize::MAX, 0.0);
 /// One entry (index, value) of a derivative row.
 type Entry = (usize, f64);
 
-/// Adds one weighted row of the Jacobian (non-zero at `index`) with residual `r` to the
-/// normal equations.
 /// Segments replayed at once: one per thread of rayon's pool (`RAYON_NUM_THREADS`), one
 /// without the `parallel` feature.
 fn replay_batch() -> usize {
@@ -1672,6 +1672,8 @@ fn replay_batch() -> usize {
     }
 }
 
+/// Adds one weighted row of the Jacobian (non-zero at `index`) with residual `r` to the
+/// normal equations.
 fn accumulate(out: &mut Evaluation, index: &[usize], row: &[f64], r: f64, weight: f64) {
     for (a, &ia) in index.iter().enumerate() {
         let wa = weight * row[a];
