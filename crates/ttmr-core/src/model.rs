@@ -251,13 +251,14 @@ impl<const U: usize, S: Real> DynamicTerms<U, S> {
 
     fn add_point_mass(&mut self, mass: S, point: &PointMotion<U, S>) {
         let jt = point.jacobian.transpose();
-        self.mass += jt * point.jacobian * mass;
+        let (x_row, y_row) = (jt.column(0).into_owned(), jt.column(1).into_owned());
+        self.mass += (outer(&x_row, &x_row) + outer(&y_row, &y_row)) * mass;
         self.bias += jt * point.bias_acceleration * mass;
     }
 
     fn add_rotor(&mut self, inertia: S, rate_jacobian: &RowSVector<S, U>, bias_acceleration: S) {
         let jt = rate_jacobian.transpose();
-        self.mass += jt * rate_jacobian * inertia;
+        self.mass += outer(&jt, &jt) * inertia;
         self.bias += jt * (inertia * bias_acceleration);
     }
 }
