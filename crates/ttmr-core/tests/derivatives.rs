@@ -553,6 +553,89 @@ fn run_sensitivities_of_the_reversing_controllers_match_finite_differences() {
     }
 }
 
+/// Keys are grouped into dual passes of 8, one pass of 14, or chunks of 8 by their number; x_n
+/// and y_n pass through open-loop rollouts unseeded. The derivatives do not depend on either.
+#[test]
+fn sensitivities_do_not_depend_on_how_the_keys_are_grouped() {
+    let scenario = sharp_turns(10.0, &[]);
+    let simulation = Simulation::new(&scenario).unwrap();
+    let reference = simulation.reference().unwrap();
+    let stepper = Stepper::from_scenario(&scenario).unwrap();
+    let y0 = stepper.state().to_vec();
+    let names = stepper.model().layout().names();
+    let gains = ttmr_core::kanayama::KanayamaGains::default();
+    let track = ttmr_core::control::Track::Robot;
+    let parameters = [
+        "vehicle.trailer.body_mass",
+        "vehicle.trailer.body_inertia",
+        "vehicle.trailer.hitch_to_axle",
+        "vehicle.robot.hitch_offset",
+        "vehicle.robot.body_mass",
+    ];
+    let mut keys: Vec<String> = parameters.iter().map(|k| k.to_string()).collect();
+    keys.extend(names.iter().map(|n| format!("initial.{n}")));
+    let horizon = 2.0;
+    let closed_loop = |keys: &[&str]| {
+        stepper
+            .tracking_sensitivities(&y0, reference, gains, track, horizon, keys)
+            .unwrap()
+    };
+    let commands = [ttmr_core::stepper::Segment {
+        until: horizon,
+        input: Input::Torque([0.4, 0.1]),
+    }];
+    let open_loop = |keys: &[&str]| {
+        stepper
+            .sensitivities(&y0, &commands, horizon, keys)
+            .unwrap()
+    };
+    // Seeded: 15 closed loop (chunks of 8), 13 open loop, 12 and 10 (one pass of 14), 1 (of 8).
+    for (count, roll) in [
+        (keys.len(), &closed_loop as &dyn Fn(&[&str]) -> _),
+        (keys.len(), &open_loop),
+        (12, &closed_loop),
+        (12, &open_loop),
+    ] {
+        let all: Vec<&str> = keys[..count].iter().map(String::as_str).collect();
+        let grouped = roll(&all);
+        for (j, key) in all.iter().enumerate() {
+            let one = roll(&[key]);
+            assert_eq!(one.states, grouped.states);
+            for row in 0..one.values.len() {
+                assert_eq!(
+                    one.values[row],
+                    grouped.values[row * count + j],
+                    "{key}, row {row}, {count} keys"
+                );
+            }
+        }
+    }
+    // Open loop, x_n and y_n translate the trajectory; closed loop, the controller steers back.
+    let n = names.len();
+    let (open, closed) = (open_loop(&["initial.x_n"]), closed_loop(&["initial.x_n"]));
+    let last = open.times.len() - 1;
+    for i in 0..n {
+        assert_eq!(open.values[last * n + i], f64::from(u8::from(i == 0)));
+    }
+    let pulled = closed.values[last * n];
+    assert!(
+        (pulled - 1.0).abs() > 1e-3,
+        "∂x_n/∂x_n(0) closed loop: {pulled}"
+    );
+    let h = 1e-6;
+    let end = |dx: f64| {
+        let mut y = y0.clone();
+        y[0] += dx;
+        let mut t = ttmr_core::stepper::Trajectory::new();
+        stepper
+            .track(&y, reference, gains, track, horizon, &mut t)
+            .unwrap();
+        t.last_state().unwrap()[0]
+    };
+    let fd = (end(h) - end(-h)) / (2.0 * h);
+    assert!((fd - pulled).abs() <= 1e-5, "{fd} vs {pulled}");
+}
+
 #[test]
 fn initial_state_sensitivities_match_finite_differences_of_tracking_rollouts() {
     let scenario = sharp_turns(10.0, &[]);

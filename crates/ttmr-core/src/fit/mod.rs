@@ -1433,12 +1433,10 @@ impl Prepared {
         // Segments replay a batch at a time, one per worker thread, and are accumulated in
         // order: the result does not depend on the thread count, and only a batch's
         // sensitivities are held at once.
-        // Segments replay a batch at a time, one per worker thread, and are accumulated in
-        // order: the result does not depend on the thread count, and only a batch's
-        // sensitivities are held at once.
         let batch = replay_batch();
         let mut index = Vec::with_capacity(p + 2 * n);
         let mut row = Vec::with_capacity(p + 2 * n);
+        let mut weighted = Vec::with_capacity(p + 2 * n);
         for first in (0..self.shots.len()).step_by(batch) {
             let range = first..(first + batch).min(self.shots.len());
             let replays = self.replay_shots(&stepper, z, jacobian, range.clone())?;
@@ -1505,7 +1503,7 @@ impl Prepared {
                                 .sum();
                             row.push(value / signal.noise);
                         }
-                        accumulate(&mut out, &index, &row, r, weight);
+                        accumulate(&mut out, &index, &row, r, weight, &mut weighted);
                     }
                 }
                 if shot.continues {
@@ -1673,16 +1671,29 @@ fn replay_batch() -> usize {
 }
 
 /// Adds one weighted row of the Jacobian (non-zero at `index`) with residual `r` to the
-/// normal equations.
-fn accumulate(out: &mut Evaluation, index: &[usize], row: &[f64], r: f64, weight: f64) {
-    for (a, &ia) in index.iter().enumerate() {
-        let wa = weight * row[a];
-        if wa == 0.0 {
-            continue;
+/// normal equations. `weighted` is scratch for weight × row. The column-major Hessian is walked
+/// down its columns: entry (a, b) still gains (weight · row_a) · row_b, as before.
+fn accumulate(
+    out: &mut Evaluation,
+    index: &[usize],
+    row: &[f64],
+    r: f64,
+    weight: f64,
+    weighted: &mut Vec<f64>,
+) {
+    weighted.clear();
+    weighted.extend(row.iter().map(|v| weight * v));
+    for (&ia, &wa) in index.iter().zip(weighted.iter()) {
+        if wa != 0.0 {
+            out.gradient[ia] += wa * r;
         }
-        out.gradient[ia] += wa * r;
-        for (b, &ib) in index.iter().enumerate() {
-            out.hessian[(ia, ib)] += wa * row[b];
+    }
+    for (&ib, &rb) in index.iter().zip(row) {
+        let mut column = out.hessian.column_mut(ib);
+        for (&ia, &wa) in index.iter().zip(weighted.iter()) {
+            if wa != 0.0 {
+                column[ia] += wa * rb;
+            }
         }
     }
 }

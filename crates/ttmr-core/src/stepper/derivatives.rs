@@ -19,7 +19,7 @@ use crate::model::{
 };
 use crate::reference::Reference;
 use crate::scalar::Dual;
-use crate::state::{with_sizes, SizedCall, State};
+use crate::state::{with_sizes, SizedCall, State, X_N, Y_N};
 use crate::tick::{tick, Drive, Input, Plant};
 use crate::validate::check;
 
@@ -98,8 +98,12 @@ impl DualSizedCall for StepDerivative<'_> {
     }
 }
 
-/// Seeds per dual rollout (keys are taken in chunks of this many).
+/// Seeds of a dual rollout for up to this many keys, and of each chunk of many keys.
 const CHUNK: usize = 8;
+
+/// Seeds of the one dual rollout for CHUNK + 1 to WIDE keys: one pass of D = 14 costs less
+/// than two of 8, which repeat the value part (a fit's parameters and segment state).
+const WIDE: usize = 14;
 
 /// What one key differentiates by.
 #[derive(Debug, Clone)]
@@ -129,38 +133,38 @@ pub(crate) enum Rolled<'a> {
     },
 }
 
-/// One dual rollout for up to [`CHUNK`] keys.
-struct SensitivityRoll<'a> {
-    model: &'a Model<Dual<CHUNK>>,
+/// One dual rollout with D seeds.
+struct SensitivityRoll<'a, const D: usize> {
+    model: &'a Model<Dual<D>>,
     controller: Controller,
     state: &'a State,
     /// The initial-state component of each seed (None: a parameter).
-    initial: [Option<usize>; CHUNK],
+    initial: [Option<usize>; D],
     rolled: Rolled<'a>,
-    /// samples × n × CHUNK derivatives and samples × n values.
-    out: &'a mut (Vec<[f64; CHUNK]>, Vec<f64>),
+    /// samples × n × D derivatives and samples × n values.
+    out: &'a mut (Vec<[f64; D]>, Vec<f64>),
 }
 
-impl SizedCall for SensitivityRoll<'_> {
+impl<const D: usize> SizedCall for SensitivityRoll<'_, D> {
     type Output = Result<()>;
 
     fn call<const U: usize, const N: usize>(self) -> Result<()> {
         let n = self.model.layout().len();
-        let mut y = SVector::<Dual<CHUNK>, N>::from_fn(|i, _| Dual::constant(self.state[i]));
+        let mut y = SVector::<Dual<D>, N>::from_fn(|i, _| Dual::constant(self.state[i]));
         for (k, component) in self.initial.iter().enumerate() {
             if let Some(i) = component {
                 y[*i].eps[k] = 1.0;
             }
         }
         let out = &mut *self.out;
-        let mut push = |y: &SVector<Dual<CHUNK>, N>| {
+        let mut push = |y: &SVector<Dual<D>, N>| {
             for i in 0..n {
                 out.0.push(y[i].eps);
                 out.1.push(y[i].re);
             }
         };
         push(&y);
-        let mut controller = self.controller.lift::<Dual<CHUNK>>();
+        let mut controller = self.controller.lift::<Dual<D>>();
         match self.rolled {
             Rolled::Ticks {
                 source,
@@ -169,7 +173,7 @@ impl SizedCall for SensitivityRoll<'_> {
                 dt,
             } => {
                 let mut tick = 0;
-                roll::<U, N, Dual<CHUNK>, Dual<CHUNK>>(
+                roll::<U, N, Dual<D>, Dual<D>>(
                     self.model,
                     &mut controller,
                     source,
@@ -188,7 +192,7 @@ impl SizedCall for SensitivityRoll<'_> {
                 times,
                 inputs,
                 max_dt,
-            } => replay::<U, N, Dual<CHUNK>, Dual<CHUNK>>(
+            } => replay::<U, N, Dual<D>, Dual<D>>(
                 self.model,
                 &mut controller,
                 times,
@@ -198,6 +202,84 @@ impl SizedCall for SensitivityRoll<'_> {
                 |_, y| push(y),
             ),
         }
+    }
+}
+
+/// Dual rollouts of groups of keys, each group's derivatives written into `values`
+/// (samples × n × keys) at the keys' columns.
+struct Pass<'a, 'r> {
+    model: &'a Model,
+    controller: &'a Controller,
+    state: &'a State,
+    rolled: Rolled<'r>,
+    values: &'a mut [f64],
+    keys: usize,
+}
+
+impl Pass<'_, '_> {
+    /// One rollout with D ≥ group.len() seeds (column, seed): parameters take the first
+    /// seeds, initial-state components the next ones. Returns the states (samples × n).
+    fn run<const D: usize>(&mut self, group: &[(usize, &Seed)]) -> Result<Vec<f64>> {
+        let parameters: Vec<ParameterKey> = group
+            .iter()
+            .filter_map(|(_, s)| match s {
+                Seed::Parameter(key) => Some(key.clone()),
+                Seed::Initial(_) => None,
+            })
+            .collect();
+        let mut slots = Vec::with_capacity(group.len());
+        let mut initial = [None; D];
+        let mut next_parameter = 0;
+        let mut next_initial = parameters.len();
+        for (column, seed) in group {
+            match seed {
+                Seed::Parameter(_) => {
+                    slots.push((*column, next_parameter));
+                    next_parameter += 1;
+                }
+                Seed::Initial(i) => {
+                    initial[next_initial] = Some(*i);
+                    slots.push((*column, next_initial));
+                    next_initial += 1;
+                }
+            }
+        }
+        let model = self.model.with_parameters::<D>(&parameters)?;
+        let layout = self.model.layout();
+        let samples_n = self.values.len() / self.keys.max(1);
+        let mut out = (Vec::with_capacity(samples_n), Vec::with_capacity(samples_n));
+        with_sizes(
+            layout,
+            SensitivityRoll::<D> {
+                model: &model,
+                controller: self.controller.clone(),
+                state: self.state,
+                initial,
+                rolled: self.rolled,
+                out: &mut out,
+            },
+        )?;
+        for (row, eps) in out.0.iter().enumerate() {
+            for &(column, slot) in &slots {
+                self.values[row * self.keys + column] = eps[slot];
+            }
+        }
+        Ok(out.1)
+    }
+}
+
+impl Rolled<'_> {
+    /// Whether nothing in the rollout depends on x_n, y_n (its inputs are given, not fed back
+    /// from the pose): it is invariant under translations.
+    fn translation_invariant(&self) -> bool {
+        matches!(
+            self,
+            Rolled::Replay { .. }
+                | Rolled::Ticks {
+                    source: Source::Commands(_),
+                    ..
+                }
+        )
     }
 }
 
@@ -345,56 +427,38 @@ impl Stepper {
         let n = layout.len();
         let (samples, p) = (times.len(), keys.len());
         let mut values = vec![0.0; samples * n * p];
-        let mut states = Vec::new();
-        for (chunk, group) in seeds.chunks(CHUNK).enumerate() {
-            let parameters: Vec<ParameterKey> = group
-                .iter()
-                .filter_map(|s| match s {
-                    Seed::Parameter(key) => Some(key.clone()),
-                    Seed::Initial(_) => None,
-                })
-                .collect();
-            // Parameters take the first seeds, initial-state components the next ones.
-            let mut order = Vec::with_capacity(group.len());
-            let mut initial = [None; CHUNK];
-            let mut next_parameter = 0;
-            let mut next_initial = parameters.len();
-            for seed in group {
-                match seed {
-                    Seed::Parameter(_) => {
-                        order.push(next_parameter);
-                        next_parameter += 1;
-                    }
-                    Seed::Initial(i) => {
-                        initial[next_initial] = Some(*i);
-                        order.push(next_initial);
-                        next_initial += 1;
+        // Under translations ∂x(t)/∂x_n(0) and ∂x(t)/∂y_n(0) are the unit vectors, bit for bit
+        // what dual numbers would carry; only the other keys are seeded.
+        let mut dual = Vec::with_capacity(p);
+        for (column, seed) in seeds.iter().enumerate() {
+            match seed {
+                Seed::Initial(i) if (*i == X_N || *i == Y_N) && rolled.translation_invariant() => {
+                    for row in 0..samples {
+                        values[(row * n + i) * p + column] = 1.0;
                     }
                 }
+                _ => dual.push((column, seed)),
             }
-            let model = self.model.with_parameters::<CHUNK>(&parameters)?;
-            let mut out = (
-                Vec::with_capacity(samples * n),
-                Vec::with_capacity(samples * n),
-            );
-            with_sizes(
-                layout,
-                SensitivityRoll {
-                    model: &model,
-                    controller: controller.clone(),
-                    state,
-                    initial,
-                    rolled,
-                    out: &mut out,
-                },
-            )?;
-            for (row, eps) in out.0.iter().enumerate() {
-                for (j, &slot) in order.iter().enumerate() {
-                    values[row * p + chunk * CHUNK + j] = eps[slot];
-                }
-            }
-            states = out.1;
         }
+        let mut pass = Pass {
+            model: &self.model,
+            controller: &controller,
+            state,
+            rolled,
+            values: &mut values,
+            keys: p,
+        };
+        let states = if dual.len() <= CHUNK {
+            pass.run::<CHUNK>(&dual)?
+        } else if dual.len() <= WIDE {
+            pass.run::<WIDE>(&dual)?
+        } else {
+            let mut states = Vec::new();
+            for group in dual.chunks(CHUNK) {
+                states = pass.run::<CHUNK>(group)?;
+            }
+            states
+        };
         Ok(Sensitivities {
             keys: keys.iter().map(|k| k.to_string()).collect(),
             times,
