@@ -147,11 +147,11 @@ class FitResult:
             self._draw_each(axes)
             return cast("Figure", axes[0].get_figure())
         single = ax
-        single.axhspan(-1.0, 1.0, color="#999999", alpha=0.25, label="±σ")
         for r in self.residuals:
             single.plot(
                 r["t"], r["residuals"] / r["noise"], linewidth=0.8, label=_label(r)
             )
+        _band(single, 1.0)
         single.set_xlabel("t (s)")
         single.set_ylabel("residual / σ")
         single.legend(loc="upper right", fontsize="small")
@@ -159,14 +159,21 @@ class FitResult:
 
     def _draw_each(self, axes: Sequence[Axes]) -> None:
         for a, r in zip(axes, self.residuals):
-            a.axhspan(-r["noise"], r["noise"], color="#999999", alpha=0.25, label="±σ")
             a.plot(r["t"], r["residuals"], linewidth=0.8, color="#1f5fbf")
+            _band(a, r["noise"])
             a.set_ylabel(r["signal"])
             a.set_title(
                 f"{_label(r)}: RMS {r['rms']:.3g}, σ {r['noise']:.3g}", fontsize="small"
             )
         if axes:
             axes[-1].set_xlabel("t (s)")
+
+
+def _band(ax: Axes, sigma: float) -> None:
+    """The ±σ band as dashed near-black lines over the data (a shaded band under thousands of
+    samples cannot be seen)."""
+    for level, label in ((sigma, "±σ"), (-sigma, None)):
+        ax.axhline(level, color="#111111", linestyle="--", linewidth=1.2, zorder=3, label=label)
 
 
 def _label(r: _SignalResiduals) -> str:

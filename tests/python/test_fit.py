@@ -252,6 +252,11 @@ def test_report_and_plot(fitted: ttmr.FitResult) -> None:
     figure = fitted.plot()
     assert isinstance(figure, Figure)
     assert len(figure.axes) == len(fitted.residuals)
+    for axes, r in zip(figure.axes, fitted.residuals):
+        # The ±σ band: two dashed lines at ±noise, drawn over the residuals.
+        data, *band = axes.get_lines()
+        assert sorted(line.get_ydata()[0] for line in band) == [-r["noise"], r["noise"]]
+        assert all(line.get_zorder() > data.get_zorder() for line in band)
     plt.close(figure)
     figure, ax = plt.subplots()
     assert fitted.plot(ax) is figure

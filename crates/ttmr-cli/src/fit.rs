@@ -229,9 +229,9 @@ fn residual_figure(report: &FitReport, source: &str, options: &plot::Options) ->
                     panel.lines.push(Line {
                         label: (sign > 0.0).then(|| "±σ (noise given)".to_string()),
                         points: vec![(t0, level), (t1, level)],
-                        color: "#777",
+                        color: palette::OVER_DATA,
                         dashed: true,
-                        width: 1.0,
+                        width: 1.6,
                     });
                 }
             }
