@@ -553,16 +553,23 @@ fn run_sensitivities_of_the_reversing_controllers_match_finite_differences() {
     }
 }
 
+/// The 10 s sharp-turn scenario: its simulation (for the reference), a stepper of it, the
+/// initial state and the state's names.
+fn sharp_turns_stepper() -> (Simulation, Stepper, Vec<f64>, Vec<String>) {
+    let scenario = sharp_turns(10.0, &[]);
+    let simulation = Simulation::new(&scenario).unwrap();
+    let stepper = Stepper::from_scenario(&scenario).unwrap();
+    let y0 = stepper.state().to_vec();
+    let names = stepper.model().layout().names();
+    (simulation, stepper, y0, names)
+}
+
 /// Keys are grouped into dual passes of 8, one pass of 14, or chunks of 8 by their number; x_n
 /// and y_n pass through open-loop rollouts unseeded. The derivatives do not depend on either.
 #[test]
 fn sensitivities_do_not_depend_on_how_the_keys_are_grouped() {
-    let scenario = sharp_turns(10.0, &[]);
-    let simulation = Simulation::new(&scenario).unwrap();
+    let (simulation, stepper, y0, names) = sharp_turns_stepper();
     let reference = simulation.reference().unwrap();
-    let stepper = Stepper::from_scenario(&scenario).unwrap();
-    let y0 = stepper.state().to_vec();
-    let names = stepper.model().layout().names();
     let gains = ttmr_core::kanayama::KanayamaGains::default();
     let track = ttmr_core::control::Track::Robot;
     let parameters = [
@@ -638,12 +645,8 @@ fn sensitivities_do_not_depend_on_how_the_keys_are_grouped() {
 
 #[test]
 fn initial_state_sensitivities_match_finite_differences_of_tracking_rollouts() {
-    let scenario = sharp_turns(10.0, &[]);
-    let simulation = Simulation::new(&scenario).unwrap();
+    let (simulation, stepper, y0, names) = sharp_turns_stepper();
     let reference = simulation.reference().unwrap();
-    let stepper = Stepper::from_scenario(&scenario).unwrap();
-    let y0 = stepper.state().to_vec();
-    let names = stepper.model().layout().names();
     let keys: Vec<String> = ["theta_q", "theta_n", "psi_1", "v_q"]
         .iter()
         .map(|n| format!("initial.{n}"))
