@@ -278,3 +278,22 @@ def test_ctrl_c_stops_a_fit(guess: ttmr.Scenario, clean: dict[str, np.ndarray]) 
     finally:
         timer.cancel()
     assert time.monotonic() - start < 2.0
+
+
+def test_a_fit_that_cannot_follow_the_log_says_so() -> None:
+    # The bundled log, with two of its five mis-calibrated parameters free: the model with the
+    # other three wrong cannot follow the log, no step is accepted, and the warning says why
+    # (not "the cost was still falling").
+    example = Path(__file__).resolve().parents[2] / "examples" / "fit"
+    result = ttmr.fit(
+        str(example / "guess.toml"),
+        [str(example / "field-log.csv")],
+        ["vehicle.trailer.body_mass", "vehicle.trailer.caster.trail"],
+        bounds={"vehicle.trailer.body_mass": (0, None)},
+    )
+    assert not result.converged
+    assert result.iterations < 100
+    (warning,) = [w for w in result.warnings if "did not converge" in w]
+    assert "no step lowers the cost" in warning
+    assert "fit every parameter that may be wrong" in warning
+    assert "still falling" not in warning

@@ -759,6 +759,8 @@ impl Fit {
                 .all(|c| c.abs() <= CONTINUITY_TOLERANCE)
         };
         let mut converged = false;
+        // Stopped because no step lowered the merit (rather than at max_iterations).
+        let mut stuck = false;
         let mut last_decrease = f64::INFINITY;
         // The cost the given noise alone would leave (½ per residual): the scale of a negligible
         // decrease when the log fits better than its noise, as a noise-free log does.
@@ -858,6 +860,7 @@ impl Fit {
                 // No step lowers the merit any more: a minimum to rounding if the last steps
                 // were already negligible, else the fit is stuck (reported as not converged).
                 if damping > 1e12 {
+                    stuck = true;
                     converged = closed(&current)
                         && last_decrease
                             <= 1e3 * self.settings.tolerance * current.cost.max(noise_cost);
@@ -893,7 +896,15 @@ impl Fit {
         report.evaluations = evaluations;
         report.converged = converged;
         report.initial_cost = initial_cost;
-        if !converged {
+        if !converged && stuck {
+            report.warnings.push(format!(
+                "the fit did not converge: after {iterations} iterations no step lowers the cost \
+                 and the continuity gaps together any more (cost {:.6e}, from {initial_cost:.6e}); \
+                 the model cannot follow the logs with only these parameters free: fit every \
+                 parameter that may be wrong, or start from a better guess",
+                last.cost
+            ));
+        } else if !converged {
             report.warnings.push(format!(
                 "the fit did not converge in {iterations} iterations (fit.max_iterations): the \
                  cost was still falling; raise max_iterations or start from a better guess"
