@@ -204,6 +204,11 @@ class CliBench:
         self.library.note = f"{self.last.summary['rhs_evaluations']} f-evals"
         return self.library
 
+    def evaluations(self) -> tuple[int, int]:
+        """(all right-hand-side evaluations, those of the ticks' decisions: one per tick)."""
+        summary = self.last.summary
+        return summary["rhs_evaluations"], summary["ticks"]
+
 
 def round_robin(benches: list, repeats: int) -> None:
     """Calls every bench's ``once`` in turn, ``repeats`` rounds: every configuration sees the
@@ -502,6 +507,14 @@ def main() -> None:
     print(f"target >= 1000x the SciPy baseline: SciPy RK45 / ttmr DP5 at {dp5} = "
           f"{scipy_ratio:.0f}x (one tick: {tick_ratio:.0f}x) -> "
           f"{'holds' if scipy_ratio >= 1000 else 'does NOT hold'}")
+    # Issue 16: an open-loop schedule integrates from change to change (one restart here).
+    total, ticks = cli["paper_dp5"].evaluations()
+    scipy_evals = sp.sol.nfev
+    print(f"target <= 1.5x SciPy RK45's f-evals at {dp5}: ttmr DP5 (dt 0.1 s) {total} "
+          f"({total - ticks} integrating, {ticks} for the ticks' decisions) / {scipy_evals} = "
+          f"{total / scipy_evals:.2f}x -> {'holds' if total <= 1.5 * scipy_evals else 'does NOT hold'}")
+    print(f"target >= 250x SciPy RK45 in wall time (dt 0.1 s): {scipy_ratio:.0f}x -> "
+          f"{'holds' if scipy_ratio >= 250 else 'does NOT hold'}")
     if mujoco_timing:
         default_ratio = mujoco_timing.best / lib["exact_dp5"].best
         print(f"target >= 30x MuJoCo at equal or better accuracy (MuJoCo "

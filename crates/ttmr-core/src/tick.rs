@@ -247,6 +247,34 @@ pub(crate) enum Integrator<const N: usize> {
     Rk4,
     /// Adaptive Dormand–Prince 5(4), restarted at every tick.
     Dopri5(Box<Dopri5<N>>),
+    /// Dormand–Prince 5(4) carried across the ticks of an open-loop schedule.
+    Held(Box<Held<N>>),
+}
+
+/// Dormand–Prince 5(4) for an input that only an open-loop schedule sets: restarted only at a
+/// tick where the input changes, its steps pass the ticks in between (each tick's state is its
+/// dense output there) and end at the next change, [`Held::until`].
+#[derive(Debug, Clone)]
+pub(crate) struct Held<const N: usize> {
+    stepper: Dopri5<N>,
+    /// The input the stepper integrates with, once started.
+    input: Option<Vector2<f64>>,
+    /// The next tick at which the schedule's input changes (or t_end), s: no step passes it.
+    pub until: f64,
+    /// A jackknife located in the last step, past the tick that took it.
+    pending: Option<(f64, SVector<f64, N>)>,
+}
+
+impl<const N: usize> Held<N> {
+    /// A carried integration with `stepper`, its first restart at the first tick.
+    pub(crate) fn new(stepper: Dopri5<N>) -> Self {
+        Held {
+            stepper,
+            input: None,
+            until: f64::NAN,
+            pending: None,
+        }
+    }
 }
 
 /// The end of a tick.
@@ -315,6 +343,35 @@ pub(crate) fn advance<const U: usize, const N: usize>(
                 }
             }
             (*stepper.y(), 1 + stepper.stats().fevals)
+        }
+        Integrator::Held(held) => {
+            // The same input as the last tick: the integration goes on where it is.
+            let spent = if held.input == Some(input) {
+                held.stepper.stats().fevals
+            } else {
+                held.stepper.restart(&mut rhs, t, y, &decision.derivative)?;
+                held.input = Some(input);
+                held.pending = None;
+                0
+            };
+            let stepper = &mut held.stepper;
+            while stepper.t() < t_next && held.pending.is_none() {
+                stepper.step(&mut rhs, held.until)?;
+                if let Some(limit) = jackknife_angle {
+                    if let Some(t_event) =
+                        stepper.find_event(|_, s| max_abs_hitch(s, layout) - limit)
+                    {
+                        held.pending = Some((t_event, stepper.dense(t_event)));
+                    }
+                }
+            }
+            jackknife = held.pending.filter(|&(t_event, _)| t_event <= t_next);
+            // t_next lies in the last step (dense() returns its ends as stored).
+            let state = match jackknife {
+                Some((_, event)) => event,
+                None => stepper.dense(t_next),
+            };
+            (state, 1 + stepper.stats().fevals - spent)
         }
     };
     if !state.as_slice()[..layout.len()]

@@ -2,7 +2,9 @@
 //!
 //! The controller is sampled every `integrator.dt` (zero-order hold); each period is one
 //! [control tick](crate::tick): decide at the tick start, record, integrate by one RK4 step or
-//! adaptively by Dormand–Prince. A jackknife (|Δθ| beyond the limit) stops the run with an event
+//! adaptively by Dormand–Prince (under a noise-free torque schedule, DP5 is restarted only at
+//! the ticks where the schedule changes: its steps pass the ticks between, which read its
+//! dense output). A jackknife (|Δθ| beyond the limit) stops the run with an event
 //! located on the integrator's dense output (RK4: the step's cubic Hermite interpolant).
 
 mod events;
@@ -15,7 +17,7 @@ use std::time::Instant;
 
 use nalgebra::{SVector, Vector2};
 
-use crate::control::{InnerSettings, Limits};
+use crate::control::{Command, InnerSettings, Limits, Schedule};
 use crate::energy::kinetic_energy;
 use crate::error::{Error, Result};
 use crate::integrate::{Dopri5, Dopri5Settings};
@@ -25,7 +27,9 @@ use crate::reference::Reference;
 use crate::resolve::{resolve, Resolved};
 use crate::scenario::{Method, Scenario};
 use crate::state::{with_sizes, SizedCall};
-use crate::tick::{advance, decide, worst_hitch, Drive, Integrator, Plant, TorqueDisturbance};
+use crate::tick::{
+    advance, decide, worst_hitch, Drive, Held, Integrator, Plant, TorqueDisturbance,
+};
 
 pub use events::{Event, EventKind};
 pub use metrics::Summary;
@@ -98,7 +102,8 @@ fn locate_run_error(
     error.locate(text, source)
 }
 
-/// Most DP5 steps (accepted or rejected) within one control tick.
+/// Most DP5 steps (accepted or rejected) within one integration: a control tick, or the
+/// stretch of ticks over which a torque schedule holds its input.
 pub const DP5_STEPS_PER_TICK: u64 = 100_000;
 
 /// A ready-to-run simulation built from a [`Scenario`].
@@ -177,6 +182,15 @@ impl Simulation {
     }
 }
 
+/// The first tick after `tick` at which `schedule` holds a different value than at `tick`
+/// (`last_tick` if none does), the ticks at the times `at(k)`: where a held input ends.
+fn next_change(schedule: &Schedule, tick: u64, last_tick: u64, at: impl Fn(u64) -> f64) -> u64 {
+    let value = schedule.at(at(tick));
+    (tick + 1..last_tick)
+        .find(|&k| schedule.at(at(k)) != value)
+        .unwrap_or(last_tick)
+}
+
 /// The tick loop at the sizes of the plant's layout.
 struct Run<'a, 'p> {
     resolved: &'a Resolved,
@@ -200,28 +214,46 @@ impl SizedCall for Run<'_, '_> {
             controller_model: (model.vehicle() != resolved.controller_model.vehicle())
                 .then_some(&resolved.controller_model),
         };
-        let mut record = Record::for_layout(layout);
+        let last_tick = (t_end / dt).ceil() as u64;
+        // Every `record_every`-th tick, the last one and an event's row.
+        let samples = (last_tick / resolved.record_every).saturating_add(3);
+        let mut record = Record::for_layout(layout, samples.min(1 << 16) as usize);
         let mut controller = resolved.controller.clone();
         let mut disturbance = TorqueDisturbance {
             bias: resolved.torque_noise.bias,
             sigma: resolved.torque_noise.sigma,
             noise: Stream::new(resolved.torque_noise.seed),
         };
+        // Open-loop torques without noise: the input is a function of time, piecewise
+        // constant, so DP5 needs no restart where it does not change.
+        let schedule = match &resolved.controller.command {
+            Command::Torque(schedule) if !kinematic && disturbance.sigma == 0.0 => Some(schedule),
+            _ => None,
+        };
         let mut integrator = match resolved.integrator.method {
-            Method::Dopri5 => Integrator::Dopri5(Box::new(Dopri5::<N>::new(Dopri5Settings {
-                rtol: resolved.integrator.rtol,
-                atol: resolved.integrator.atol,
-                h_max: dt,
-                dim,
-                // A control tick is one DP5 integration: a budget per tick, so dynamics too
-                // stiff for DP5 fail in a fraction of a second instead of taking hours.
-                max_steps: DP5_STEPS_PER_TICK,
-                ..Default::default()
-            })?)),
+            Method::Dopri5 => {
+                let stepper = Dopri5::<N>::new(Dopri5Settings {
+                    rtol: resolved.integrator.rtol,
+                    atol: resolved.integrator.atol,
+                    h_max: if schedule.is_some() {
+                        f64::INFINITY
+                    } else {
+                        dt
+                    },
+                    dim,
+                    // A budget per integration (a tick, or a held input's stretch), so
+                    // dynamics too stiff for DP5 fail in a second instead of taking hours.
+                    max_steps: DP5_STEPS_PER_TICK,
+                    ..Default::default()
+                })?;
+                match schedule {
+                    Some(_) => Integrator::Held(Box::new(Held::new(stepper))),
+                    None => Integrator::Dopri5(Box::new(stepper)),
+                }
+            }
             Method::Rk4 => Integrator::Rk4,
         };
         let drive = Drive::Controller(resolved.reference.as_ref());
-        let last_tick = (t_end / dt).ceil() as u64;
         let mut stats = Stats::new(dt, kinematic, controller.inner.max_torque);
         let mut y = SVector::<f64, N>::from_fn(|i, _| resolved.initial[i]);
         let mut t = 0.0;
@@ -254,6 +286,17 @@ impl SizedCall for Run<'_, '_> {
                 break;
             }
             let t_next = if tick + 1 == last_tick { t_end } else { t + h };
+            let t_next = match (&mut integrator, schedule) {
+                (Integrator::Held(held), Some(schedule)) => {
+                    // Ticks at their times on the grid: the held input ends at one of them.
+                    let at = |k: u64| if k >= last_tick { t_end } else { k as f64 * dt };
+                    if !(held.until > t) {
+                        held.until = at(next_change(schedule, tick, last_tick, at));
+                    }
+                    at(tick + 1)
+                }
+                _ => t_next,
+            };
             let advanced = advance(
                 model,
                 &decision,

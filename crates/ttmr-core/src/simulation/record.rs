@@ -80,10 +80,13 @@ pub struct Record {
 }
 
 impl Record {
-    /// An empty record with the columns of `layout`.
-    pub(crate) fn for_layout(layout: &StateLayout) -> Self {
+    /// An empty record with the columns of `layout`, room for `samples` rows.
+    pub(crate) fn for_layout(layout: &StateLayout, samples: usize) -> Self {
         let columns = columns(layout);
-        let data = columns.iter().map(|_| Vec::new()).collect();
+        let data = columns
+            .iter()
+            .map(|_| Vec::with_capacity(samples))
+            .collect();
         Record {
             columns,
             data,
