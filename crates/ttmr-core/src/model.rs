@@ -289,6 +289,19 @@ impl Model {
     pub fn new(vehicle: Vehicle, dynamics: Dynamics, swivel: Swivel) -> Result<Self> {
         Self::build(vehicle, dynamics, swivel, &|_, value| value)
     }
+
+    /// World positions of the trailers' axle midpoints n_i at `state` (the first is (x_n, y_n)
+    /// of ξ, eq 2; the others follow from the hitches, Sec. II), first trailer first; past the
+    /// layout's trailers, zero.
+    pub(crate) fn trailer_positions<const U: usize, const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+    ) -> [Vector2<f64>; MAX_TRAILERS] {
+        // Positions only: they do not depend on the speeds.
+        let speeds = SVector::<f64, U>::zeros();
+        let chain = chain_motion::<U, N, f64, f64>(&self.geometry, &self.layout, state, &speeds);
+        chain.trailers.map(|frame| frame.position)
+    }
 }
 
 impl<P: Real> Model<P> {

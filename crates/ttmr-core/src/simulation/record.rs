@@ -5,7 +5,6 @@ use nalgebra::{SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::energy::kinetic_energy;
-use crate::kinematics::poses;
 use crate::model::Model;
 use crate::reference::ReferenceSample;
 use crate::state::{StateLayout, THETA_Q};
@@ -143,7 +142,7 @@ impl Record {
         let y = observed.state;
         let layout = model.layout();
         let state = &y.as_slice()[..layout.len()];
-        let pose = poses(model.vehicle(), layout, state);
+        let positions = model.trailer_positions::<U, N>(y);
         let mut column = 0;
         let data = &mut self.data;
         let mut push = |value: f64| {
@@ -155,12 +154,13 @@ impl Record {
         push(observed.robot_position.y);
         push(y[THETA_Q]);
         let mut previous_heading = y[THETA_Q];
-        for trailer in &pose.trailers {
-            push(trailer.position.x);
-            push(trailer.position.y);
-            push(trailer.heading);
-            push(trailer.heading - previous_heading);
-            previous_heading = trailer.heading;
+        for (i, position) in positions.iter().enumerate().take(layout.trailers) {
+            let heading = y[layout.theta_trailer(i)];
+            push(position.x);
+            push(position.y);
+            push(heading);
+            push(heading - previous_heading);
+            previous_heading = heading;
         }
         for j in 0..layout.casters {
             push(y[layout.first_psi + j]);
