@@ -290,7 +290,7 @@ impl SizedCall for Run<'_, '_> {
                 (Integrator::Held(held), Some(schedule)) => {
                     // Ticks at their times on the grid: the held input ends at one of them.
                     let at = |k: u64| if k >= last_tick { t_end } else { k as f64 * dt };
-                    if !(held.until > t) {
+                    if held.until.is_nan() || held.until <= t {
                         held.until = at(next_change(schedule, tick, last_tick, at));
                     }
                     at(tick + 1)
