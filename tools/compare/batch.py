@@ -1,0 +1,345 @@
+#!/usr/bin/env python3
+"""Batch throughput per core: ttmr's ``run_batch`` against numba transcriptions of the same model.
+
+    pip install -r tools/compare/requirements-batch.txt      # numpy, scipy, numba
+    pip install target/wheels/ttmr-*.whl                      # the wheel of this checkout
+    python3 tools/compare/batch.py [--vehicles 1000] [--repeats 5]
+
+The batch (issue 16, "the scalar path must win too"): N vehicles, the ``paper-fixed-casters``
+preset with the ``paper`` dynamics (swivel disturbance on), each from rest under its own constant
+wheel torques τ = [2.0, 2.2] · (1 + 0.2 (u − ½)), u uniform (seed 0), RK4 at 1 ms for 4 s.
+
+Rows, all on one core unless said:
+
+- **ttmr run_batch** (``threads=1``), recording at 100 Hz like the harness, and recording only
+  the end (``rate_hz = 0.25``);
+- **numba @njit**, a plain scalar transcription of ``scipy_model.PaperModel.rhs`` (the model's
+  constants as globals, compiled in) with an RK4 loop over the batch, storing the state at
+  100 Hz; and the same with every vehicle's parameters passed at run time (an array per
+  vehicle: what a Monte-Carlo study over parameters needs);
+- **numba prange** on two threads, for scaling.
+
+Before anything is timed, every row's state at every 100 Hz sample must agree with ttmr's to
+1e-6 (the same RK4 on two transcriptions of one model: they agree to rounding). JIT compilation
+is excluded (a warm-up call first). Times are the best and the median of ``--repeats`` rounds,
+round robin; the table gives ns per vehicle-step (one RK4 step of one vehicle).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import scipy_model  # noqa: E402
+
+try:
+    import numba
+    from numba import njit, prange
+except ImportError as error:  # pragma: no cover - reported, not hidden
+    sys.exit(f"numba is not installed ({error}): pip install -r tools/compare/requirements-batch.txt")
+
+T_END = 4.0  # s
+DT = 1e-3  # s: RK4 step and control tick
+STEPS = int(round(T_END / DT))
+EVERY = 10  # steps per recorded sample (100 Hz)
+BASE_TAU = (2.0, 2.2)  # N·m
+AGREEMENT = 1e-6
+
+# The model's constants, computed once as scipy_model does (globals: numba compiles them in).
+_MODEL = scipy_model.PaperModel(BASE_TAU)
+_P = _MODEL.p
+R_PN, R_QP, D_CW = _P.r_pn, _P.r_qp, _P.d_cw
+M_T, I_T, E_T, M_R, I_R = _MODEL.m_t, _MODEL.I_t, _MODEL.e_t, _MODEL.m_r, _MODEL.I_r
+M_B_R_QCM = _P.m_B * _P.r_qcm
+M_CW, RHO_H, W_Q = _P.m_cw, _P.rho_h, _P.w_q
+(A1, B1), (A2, B2) = _P.casters()
+
+# Per-vehicle parameter vector of the run-time variant, in this order.
+PARAMETERS = ("r_pn", "r_qp", "d_cw", "m_t", "I_t", "e_t", "m_r", "I_r", "m_B_r_qcm", "m_cw",
+              "a1", "b1", "a2", "b2", "tau_force", "tau_moment")
+
+
+def parameter_vector(tau: tuple[float, float]) -> np.ndarray:
+    """The run-time parameters of one vehicle (``PARAMETERS``), B̄τ folded in."""
+    force = (tau[0] + tau[1]) / RHO_H
+    moment = W_Q / 2.0 * (tau[1] - tau[0]) / RHO_H
+    return np.array([R_PN, R_QP, D_CW, M_T, I_T, E_T, M_R, I_R, M_B_R_QCM, M_CW,
+                     A1, B1, A2, B2, force, moment])
+
+
+@njit(cache=False, inline="always")
+def _rhs(y, out, p):
+    """``scipy_model.PaperModel.rhs``, scalar, parameters in ``p`` (``PARAMETERS``)."""
+    R, r, d = p[0], p[1], p[2]
+    m_t, I_t, e_t, m_r, I_r, mb_rcm, m_cw = p[3], p[4], p[5], p[6], p[7], p[8], p[9]
+    theta_n, theta_q, v, w = y[2], y[3], y[6], y[7]
+    delta = theta_n - theta_q
+    s, c = math.sin(delta), math.cos(delta)
+    v_n = c * v - r * s * w
+    thetadot_n = -(s * v + r * c * w) / R
+    deltadot = thetadot_n - w
+    k = I_t / (R * R)
+    M11 = m_r + m_t * c * c + k * s * s
+    M12 = r * s * c * (k - m_t)
+    M22 = I_r + r * r * (m_t * s * s + k * c * c)
+    nv1 = (deltadot * (v * s * c * (k - m_t) - w * r * (m_t * c * c + k * s * s))
+           + e_t * r * w * thetadot_n / R - mb_rcm * w * w)
+    nv2 = (deltadot * r * (v * (m_t * s * s + k * c * c) - w * r * s * c * (k - m_t))
+           - e_t * r * thetadot_n * v / R + mb_rcm * w * v)
+    td1 = 0.0
+    td2 = 0.0
+    for i in range(2):
+        a, b = p[10 + 2 * i], p[11 + 2 * i]
+        alpha = y[4 + i] - theta_n
+        sa, ca = math.sin(alpha), math.cos(alpha)
+        rate = (-v * ((R * c + b * s) * sa + a * s * ca)
+                + w * r * ((R * s - b * c) * sa - a * c * ca)) / (d * R)
+        out[4 + i] = rate
+        f = m_cw * d * rate * rate / R
+        td1 += f * ((R * c + b * s) * ca - a * s * sa)
+        td2 += f * r * ((b * c - R * s) * ca - a * c * sa)
+    f1 = p[14] - nv1 - td1
+    f2 = p[15] - nv2 - td2
+    det = M11 * M22 - M12 * M12
+    out[0] = math.cos(theta_n) * v_n
+    out[1] = math.sin(theta_n) * v_n
+    out[2] = thetadot_n
+    out[3] = w
+    out[6] = (M22 * f1 - M12 * f2) / det
+    out[7] = (M11 * f2 - M12 * f1) / det
+
+
+@njit(cache=False, inline="always")
+def _rhs_compiled(y, out, force, moment):
+    """``_rhs`` with the model's constants compiled in; only B̄τ per vehicle."""
+    R, r, d = R_PN, R_QP, D_CW
+    theta_n, theta_q, v, w = y[2], y[3], y[6], y[7]
+    delta = theta_n - theta_q
+    s, c = math.sin(delta), math.cos(delta)
+    v_n = c * v - r * s * w
+    thetadot_n = -(s * v + r * c * w) / R
+    deltadot = thetadot_n - w
+    k = I_T / (R * R)
+    M11 = M_R + M_T * c * c + k * s * s
+    M12 = r * s * c * (k - M_T)
+    M22 = I_R + r * r * (M_T * s * s + k * c * c)
+    nv1 = (deltadot * (v * s * c * (k - M_T) - w * r * (M_T * c * c + k * s * s))
+           + E_T * r * w * thetadot_n / R - M_B_R_QCM * w * w)
+    nv2 = (deltadot * r * (v * (M_T * s * s + k * c * c) - w * r * s * c * (k - M_T))
+           - E_T * r * thetadot_n * v / R + M_B_R_QCM * w * v)
+    td1 = 0.0
+    td2 = 0.0
+    for i in range(2):
+        a = A1 if i == 0 else A2
+        b = B1 if i == 0 else B2
+        alpha = y[4 + i] - theta_n
+        sa, ca = math.sin(alpha), math.cos(alpha)
+        rate = (-v * ((R * c + b * s) * sa + a * s * ca)
+                + w * r * ((R * s - b * c) * sa - a * c * ca)) / (d * R)
+        out[4 + i] = rate
+        f = M_CW * d * rate * rate / R
+        td1 += f * ((R * c + b * s) * ca - a * s * sa)
+        td2 += f * r * ((b * c - R * s) * ca - a * c * sa)
+    f1 = force - nv1 - td1
+    f2 = moment - nv2 - td2
+    det = M11 * M22 - M12 * M12
+    out[0] = math.cos(theta_n) * v_n
+    out[1] = math.sin(theta_n) * v_n
+    out[2] = thetadot_n
+    out[3] = w
+    out[6] = (M22 * f1 - M12 * f2) / det
+    out[7] = (M11 * f2 - M12 * f1) / det
+
+
+@njit(cache=False)
+def _vehicle_compiled(y0, force, moment, dt, steps, every, samples):
+    """One vehicle by RK4 (constants compiled in); its state every ``every`` steps."""
+    y = y0.copy()
+    k1, k2, k3, k4, z = (np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8))
+    samples[0, :] = y
+    for step in range(steps):
+        _rhs_compiled(y, k1, force, moment)
+        for j in range(8):
+            z[j] = y[j] + 0.5 * dt * k1[j]
+        _rhs_compiled(z, k2, force, moment)
+        for j in range(8):
+            z[j] = y[j] + 0.5 * dt * k2[j]
+        _rhs_compiled(z, k3, force, moment)
+        for j in range(8):
+            z[j] = y[j] + dt * k3[j]
+        _rhs_compiled(z, k4, force, moment)
+        for j in range(8):
+            y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if (step + 1) % every == 0:
+            samples[(step + 1) // every, :] = y
+
+
+@njit(cache=False)
+def _vehicle(y0, p, dt, steps, every, samples):
+    """One vehicle by RK4, parameters at run time; its state every ``every`` steps."""
+    y = y0.copy()
+    k1, k2, k3, k4, z = (np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8))
+    samples[0, :] = y
+    for step in range(steps):
+        _rhs(y, k1, p)
+        for j in range(8):
+            z[j] = y[j] + 0.5 * dt * k1[j]
+        _rhs(z, k2, p)
+        for j in range(8):
+            z[j] = y[j] + 0.5 * dt * k2[j]
+        _rhs(z, k3, p)
+        for j in range(8):
+            z[j] = y[j] + dt * k3[j]
+        _rhs(z, k4, p)
+        for j in range(8):
+            y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if (step + 1) % every == 0:
+            samples[(step + 1) // every, :] = y
+
+
+@njit(cache=False)
+def batch_compiled(y0, forces, moments, dt, steps, every, out):
+    """The batch with the constants compiled in, serially."""
+    for i in range(forces.shape[0]):
+        _vehicle_compiled(y0, forces[i], moments[i], dt, steps, every, out[i])
+
+
+@njit(cache=False)
+def batch_runtime(y0, parameters, dt, steps, every, out):
+    """The batch with each vehicle's parameters at run time, serially."""
+    for i in range(parameters.shape[0]):
+        _vehicle(y0, parameters[i], dt, steps, every, out[i])
+
+
+@njit(cache=False, parallel=True)
+def batch_prange(y0, parameters, dt, steps, every, out):
+    """``batch_runtime`` with the vehicles spread over numba's threads."""
+    for i in prange(parameters.shape[0]):
+        _vehicle(y0, parameters[i], dt, steps, every, out[i])
+
+
+def scenario_text(tau: tuple[float, float], rate_hz: float) -> str:
+    """One vehicle of the batch as ttmr TOML."""
+    return f"""name = "batch"
+[vehicle]
+preset = "paper-fixed-casters"
+[model]
+dynamics = "paper"
+swivel_disturbance = true
+[integrator]
+method = "rk4"
+dt = {DT!r}
+[control]
+type = "torque-schedule"
+segments = [{{ until = {T_END!r}, tau = [{tau[0]!r}, {tau[1]!r}] }}]
+[stop]
+t_end = {T_END!r}
+[output]
+rate_hz = {rate_hz!r}
+"""
+
+
+STATE_COLUMNS = ("x_n", "y_n", "theta_n", "theta_q", "psi_1", "psi_2", "v_q", "omega_q")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--vehicles", type=int, default=1000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    try:
+        import ttmr
+    except ImportError as error:
+        sys.exit(f"the ttmr package is not importable ({error}): install the wheel first")
+
+    n = args.vehicles
+    rng = np.random.default_rng(0)
+    scale = 1.0 + 0.2 * (rng.random(n) - 0.5)
+    taus = [(BASE_TAU[0] * float(f), BASE_TAU[1] * float(f)) for f in scale]
+    parameters = np.array([parameter_vector(t) for t in taus])
+    forces, moments = parameters[:, 14].copy(), parameters[:, 15].copy()
+    y0 = scipy_model.initial_state()
+    samples = STEPS // EVERY + 1
+    recorded = [ttmr.Scenario.from_toml(scenario_text(t, 100.0)) for t in taus]
+    end_only = [ttmr.Scenario.from_toml(scenario_text(t, 1.0 / T_END)) for t in taus]
+
+    # Agreement first (and the JIT compilation, not timed).
+    out_compiled = np.empty((n, samples, 8))
+    out_runtime = np.empty((n, samples, 8))
+    out_prange = np.empty((n, samples, 8))
+    batch_compiled(y0, forces, moments, DT, STEPS, EVERY, out_compiled)
+    batch_runtime(y0, parameters, DT, STEPS, EVERY, out_runtime)
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    batch_prange(y0, parameters, DT, STEPS, EVERY, out_prange)
+    results = ttmr.run_batch(recorded, threads=1)
+    worst = 0.0
+    for i, result in enumerate(results):
+        columns = np.column_stack([np.asarray(result[c]) for c in STATE_COLUMNS])
+        if columns.shape != (samples, 8):
+            sys.exit(f"vehicle {i}: ttmr recorded {columns.shape}, expected {(samples, 8)}")
+        for out in (out_compiled, out_runtime, out_prange):
+            worst = max(worst, float(np.max(np.abs(out[i] - columns))))
+    print(f"agreement, {n} vehicles x {samples} samples x 8 states: worst {worst:.2e} "
+          f"(required <= {AGREEMENT:g}): {'AGREE' if worst <= AGREEMENT else 'DISAGREE'}")
+    if not worst <= AGREEMENT:
+        sys.exit(1)
+
+    def time_it(call) -> callable:
+        times: list[float] = []
+
+        def once() -> None:
+            start = time.perf_counter()
+            call()
+            times.append(time.perf_counter() - start)
+
+        once.times = times
+        return once
+
+    rows = {
+        "ttmr run_batch, 1 thread, 100 Hz record": time_it(
+            lambda: ttmr.run_batch(recorded, threads=1)),
+        "ttmr run_batch, 1 thread, end only": time_it(
+            lambda: ttmr.run_batch(end_only, threads=1)),
+        "numba @njit, constants compiled in": time_it(
+            lambda: batch_compiled(y0, forces, moments, DT, STEPS, EVERY, out_compiled)),
+        "numba @njit, parameters at run time": time_it(
+            lambda: batch_runtime(y0, parameters, DT, STEPS, EVERY, out_runtime)),
+        "ttmr run_batch, 2 threads, 100 Hz record": time_it(
+            lambda: ttmr.run_batch(recorded, threads=2)),
+        "numba prange, 2 threads": time_it(
+            lambda: batch_prange(y0, parameters, DT, STEPS, EVERY, out_prange)),
+    }
+    for _ in range(args.repeats):
+        for once in rows.values():
+            once()
+
+    vehicle_steps = n * STEPS
+    cpu = "unknown CPU"
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            cpu = line.split(":", 1)[1].strip()
+            break
+    print(f"machine: {cpu}, {os.cpu_count()} logical cores; numba {numba.__version__}, "
+          f"NumPy {np.__version__}, ttmr {getattr(ttmr, '__version__', '?')}")
+    print(f"batch: {n} vehicles x {STEPS} RK4 steps of {DT * 1e3:g} ms; best and median of "
+          f"{args.repeats} rounds, ns per vehicle-step")
+    reference = min(rows["ttmr run_batch, 1 thread, 100 Hz record"].times)
+    print(f"{'row':<44} {'best':>8} {'median':>8} {'/ ttmr 1 thread':>16}")
+    for label, once in rows.items():
+        best, median = min(once.times), statistics.median(once.times)
+        print(f"{label:<44} {best / vehicle_steps * 1e9:8.1f} {median / vehicle_steps * 1e9:8.1f} "
+              f"{best / reference:16.2f}")
+
+
+if __name__ == "__main__":
+    main()
