@@ -41,6 +41,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import scipy_model  # noqa: E402
+from run import T_END, scenario  # noqa: E402
 
 try:
     import numba
@@ -48,7 +49,6 @@ try:
 except ImportError as error:  # pragma: no cover - reported, not hidden
     sys.exit(f"numba is not installed ({error}): pip install -r tools/compare/requirements-batch.txt")
 
-T_END = 4.0  # s
 DT = 1e-3  # s: RK4 step and control tick
 STEPS = int(round(T_END / DT))
 EVERY = 10  # steps per recorded sample (100 Hz)
@@ -228,27 +228,6 @@ def batch_prange(y0, parameters, dt, steps, every, out):
         _vehicle(y0, parameters[i], dt, steps, every, out[i])
 
 
-def scenario_text(tau: tuple[float, float], rate_hz: float) -> str:
-    """One vehicle of the batch as ttmr TOML."""
-    return f"""name = "batch"
-[vehicle]
-preset = "paper-fixed-casters"
-[model]
-dynamics = "paper"
-swivel_disturbance = true
-[integrator]
-method = "rk4"
-dt = {DT!r}
-[control]
-type = "torque-schedule"
-segments = [{{ until = {T_END!r}, tau = [{tau[0]!r}, {tau[1]!r}] }}]
-[stop]
-t_end = {T_END!r}
-[output]
-rate_hz = {rate_hz!r}
-"""
-
-
 STATE_COLUMNS = ("x_n", "y_n", "theta_n", "theta_q", "psi_1", "psi_2", "v_q", "omega_q")
 
 
@@ -270,8 +249,11 @@ def main() -> None:
     forces, moments = parameters[:, 14].copy(), parameters[:, 15].copy()
     y0 = scipy_model.initial_state()
     samples = STEPS // EVERY + 1
-    recorded = [ttmr.Scenario.from_toml(scenario_text(t, 100.0)) for t in taus]
-    end_only = [ttmr.Scenario.from_toml(scenario_text(t, 1.0 / T_END)) for t in taus]
+    # The harness's scenario (run.py), each vehicle under its own torques.
+    recorded = [ttmr.Scenario.from_toml(scenario("paper", "rk4", DT, 100.0, tau=t))
+                for t in taus]
+    end_only = [ttmr.Scenario.from_toml(scenario("paper", "rk4", DT, 1.0 / T_END, tau=t))
+                for t in taus]
 
     # Agreement first (and the JIT compilation, not timed).
     out_compiled = np.empty((n, samples, 8))

@@ -107,8 +107,9 @@ def find_ttmr(explicit: str | None) -> Path:
 
 
 def scenario(dynamics: str, method: str, dt: float, rate_hz: float,
-             tol: tuple[float, float] = TOL) -> str:
-    """The comparison scenario as ttmr TOML (defaults: robot at the origin, casters aligned)."""
+             tol: tuple[float, float] = TOL, tau: tuple[float, float] = TAU) -> str:
+    """The comparison scenario as ttmr TOML (defaults: robot at the origin, casters aligned),
+    under the wheel torques ``tau``."""
     tolerances = f"rtol = {tol[0]!r}\natol = {tol[1]!r}\n" if method == "dopri5" else ""
     return f"""name = "compare-{dynamics}-{method}"
 [vehicle]
@@ -121,7 +122,7 @@ method = "{method}"
 dt = {dt!r}
 {tolerances}[control]
 type = "torque-schedule"
-segments = [{{ until = {T_END!r}, tau = [{TAU[0]!r}, {TAU[1]!r}] }}]
+segments = [{{ until = {T_END!r}, tau = [{tau[0]!r}, {tau[1]!r}] }}]
 [stop]
 t_end = {T_END!r}
 [output]
