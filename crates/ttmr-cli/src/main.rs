@@ -295,7 +295,16 @@ fn run(
     let figure_options = plot::Options::of(&scenario.output);
     export::write_figures(
         &dir,
-        &plot::figures(&record, simulation.model(), &figure_options),
+        &plot::figures(
+            &record,
+            simulation.model(),
+            simulation
+                .resolved()
+                .planner
+                .as_ref()
+                .map_or(&[][..], |planner| &planner.obstacles),
+            &figure_options,
+        ),
         figure_formats,
         scenario.output.figure_dpi,
     )?;

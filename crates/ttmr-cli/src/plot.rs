@@ -10,7 +10,7 @@ use ttmr_core::sketch::Sketch;
 use ttmr_core::{Model, Record};
 
 use ttmr_core::scenario::OutputSpec;
-use ttmr_replay::palette::{self, DRAWBAR, REFERENCE, ROBOT, TRAILER, WHEEL};
+use ttmr_replay::palette::{self, DRAWBAR, OBSTACLE, REFERENCE, ROBOT, TRAILER, WHEEL};
 
 use crate::svg::{message_figure, Dot, DotKind, Figure, Label, Line, Panel, Shape, Style};
 
@@ -37,11 +37,17 @@ impl Options {
     }
 }
 
-/// The SVG figures of a run as (file stem, document), in a fixed order.
-pub fn figures(record: &Record, model: &Model, options: &Options) -> Vec<(&'static str, String)> {
+/// The SVG figures of a run as (file stem, document), in a fixed order; `obstacles` (a
+/// planner's map, polygons in m) are drawn on the path.
+pub fn figures(
+    record: &Record,
+    model: &Model,
+    obstacles: &[Vec<Vector2<f64>>],
+    options: &Options,
+) -> Vec<(&'static str, String)> {
     let svg = |figure: Figure| figure.to_svg_with(&options.style);
     vec![
-        ("path", svg(path_figure(record, model, options))),
+        ("path", svg(path_figure(record, model, obstacles, options))),
         ("hitch_angle", svg(hitch_angle_figure(record, options))),
         ("swivel_disturbance", svg(swivel_figure(record, options))),
         ("torques", torque_figure(record, options)),
@@ -97,8 +103,14 @@ fn trailer_count(record: &Record) -> usize {
 }
 
 /// The x–y paths of q and each trailer's n, the reference, start (disc) and end (square) of each
-/// path, and the vehicle's outlines thinned by distance travelled, each labelled with its time.
-fn path_figure(record: &Record, model: &Model, options: &Options) -> Figure {
+/// path, the vehicle's outlines thinned by distance travelled, each labelled with its time, and
+/// the obstacles in grey.
+fn path_figure(
+    record: &Record,
+    model: &Model,
+    obstacles: &[Vec<Vector2<f64>>],
+    options: &Options,
+) -> Figure {
     let mut panel = Panel {
         y_label: "y [m]".into(),
         equal_aspect: true,
@@ -162,10 +174,23 @@ fn path_figure(record: &Record, model: &Model, options: &Options) -> Figure {
         panel.shapes = shapes;
         panel.labels = labels;
         panel.note = Some(format!(
-            "outline every {} m · ● start ■ end",
-            round_spacing(spacing)
+            "outline every {} m · ● start ■ end{}",
+            round_spacing(spacing),
+            if obstacles.is_empty() {
+                ""
+            } else {
+                " · grey: obstacles"
+            }
         ));
     }
+    // Beneath the outlines.
+    let obstacle_shapes = obstacles.iter().map(|polygon| Shape {
+        points: polygon.iter().map(|p| (p.x, p.y)).collect(),
+        color: OBSTACLE,
+        closed: true,
+        width: 1.2,
+    });
+    panel.shapes.splice(0..0, obstacle_shapes);
     Figure {
         title: title(record, options, "path"),
         x_label: "x [m]".into(),

@@ -188,12 +188,19 @@ pub enum Command {
         /// linearized in).
         reverse: bool,
     },
+    /// The velocity command (v_q, ω_q) of a planner that runs between ticks
+    /// ([`crate::mppi::Planner`]), held until the planner sets the next; saturated like any
+    /// command, the tracking error that of the last trailer's n.
+    Planned(Vector2<f64>),
 }
 
 impl Command {
     /// Whether the command tracks the last trailer's n (the reversing controllers).
     pub fn tracks_last_trailer(&self) -> bool {
-        matches!(self, Command::HitchCascade(_) | Command::Lqr { .. })
+        matches!(
+            self,
+            Command::HitchCascade(_) | Command::Lqr { .. } | Command::Planned(_)
+        )
     }
 }
 
@@ -334,13 +341,21 @@ impl<C: Real> Controller<C> {
                 let design = self.lqr_design.as_ref().map(|(_, design)| design);
                 lqr(design, reference, &self.chain_poses(poses, vehicle))
             }
+            Command::Planned(command) => {
+                let reference = reference?;
+                let [x, y, theta] = self.chain_poses(poses, vehicle).last;
+                (command.map(S::from), tracking_error(x, y, theta, reference))
+            }
         };
-        let command = if self.command.tracks_last_trailer() {
-            self.limits
-                .scale(raw.0, self.model_wheel_radius, self.model_wheel_separation)
-        } else {
-            self.saturate(raw.0)
-        };
+        // The reversing laws keep their curvature under saturation; a planned command was
+        // saturated like any other in the planner's rollouts.
+        let command =
+            if self.command.tracks_last_trailer() && !matches!(self.command, Command::Planned(_)) {
+                self.limits
+                    .scale(raw.0, self.model_wheel_radius, self.model_wheel_separation)
+            } else {
+                self.saturate(raw.0)
+            };
         Some((command, raw.1))
     }
 }

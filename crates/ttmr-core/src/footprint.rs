@@ -246,15 +246,7 @@ impl SweptRegion {
     /// overlapping).
     pub fn intersects(&self, obstacle: &[Vector2<f64>]) -> bool {
         let bounds = Bounds::of(obstacle);
-        self.hulls.iter().any(|h| {
-            bounds.overlaps(&h.bounds())
-                && (h
-                    .vertices()
-                    .iter()
-                    .any(|&v| polygon_contains_strictly(obstacle, v))
-                    || obstacle.iter().any(|&o| h.contains_strictly(o))
-                    || edges_cross(h, obstacle))
-        })
+        self.hulls.iter().any(|h| overlaps(h, obstacle, &bounds))
     }
 
     /// Whether `point` is inside (or on) any hull.
@@ -269,6 +261,19 @@ impl SweptRegion {
             .map(|h| h.distance_to(point))
             .fold(f64::INFINITY, f64::min)
     }
+}
+
+/// Whether the convex polygon `hull` overlaps the simple polygon `obstacle` whose bounding box
+/// is `bounds` (touching is not overlapping): the one test of [`SweptRegion::intersects`] and
+/// of the planner's collision cost.
+pub(crate) fn overlaps(hull: &ConvexPolygon, obstacle: &[Vector2<f64>], bounds: &Bounds) -> bool {
+    bounds.overlaps(&hull.bounds())
+        && (hull
+            .vertices()
+            .iter()
+            .any(|&v| polygon_contains_strictly(obstacle, v))
+            || obstacle.iter().any(|&o| hull.contains_strictly(o))
+            || edges_cross(hull, obstacle))
 }
 
 /// Headings [θ_q, θ_n1, …] at a state of the right length.

@@ -73,6 +73,8 @@ pub mod tick;
 
 pub mod stepper;
 
+pub mod mppi;
+
 pub(crate) mod messages;
 pub mod scenario;
 

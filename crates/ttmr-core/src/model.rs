@@ -297,10 +297,22 @@ impl Model {
         &self,
         state: &SVector<f64, N>,
     ) -> [Vector2<f64>; MAX_TRAILERS] {
+        self.body_positions::<U, N>(state).1
+    }
+
+    /// World positions of the robot's q and of every trailer's n (zero past the last) at a
+    /// state, from one chain walk at the run's sizes (eq 4; no allocation).
+    pub(crate) fn body_positions<const U: usize, const N: usize>(
+        &self,
+        state: &SVector<f64, N>,
+    ) -> (Vector2<f64>, [Vector2<f64>; MAX_TRAILERS]) {
         // Positions only: they do not depend on the speeds.
         let speeds = SVector::<f64, U>::zeros();
         let chain = chain_motion::<U, N, f64, f64>(&self.geometry, &self.layout, state, &speeds);
-        chain.trailers.map(|frame| frame.position)
+        (
+            chain.robot.position,
+            chain.trailers.map(|frame| frame.position),
+        )
     }
 }
 

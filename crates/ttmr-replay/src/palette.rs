@@ -13,6 +13,8 @@ pub const WHEEL: &str = "#111111";
 pub const DRAWBAR: &str = "#555555";
 /// The reference path.
 pub const REFERENCE: &str = "#777777";
+/// Obstacles of a planner's map (`control.obstacles`).
+pub const OBSTACLE: &str = "#3d3d3d";
 /// Marks drawn over dense data (the fit's ±σ band): near-black against every series colour.
 pub const OVER_DATA: &str = "#111111";
 /// Trailer i's colour is `TRAILERS[i % 4]`.

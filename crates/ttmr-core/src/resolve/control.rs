@@ -10,6 +10,7 @@ use nalgebra::Vector2;
 use crate::control::{Command, Controller, InnerSettings, Limits, Schedule};
 use crate::error::{Error, Result};
 use crate::kanayama::KanayamaGains;
+use crate::mppi::MppiSettings;
 use crate::reversing::{CascadeGains, LqrWeights};
 use crate::scenario::{ControlSpec, LoopSpec, ScheduleSegment};
 use crate::validate::setting;
@@ -169,12 +170,15 @@ pub(crate) fn build_controller(
                 reverse: false, // set from the reference when the scenario is resolved
             }
         }
+        // The planner sets the command at every planning step.
+        ControlSpec::Mppi { .. } => Command::Planned(Vector2::zeros()),
     };
     let (limits, inner) = match spec {
         ControlSpec::Kanayama { control_loop, .. }
         | ControlSpec::VelocitySchedule { control_loop, .. }
         | ControlSpec::HitchCascade { control_loop, .. }
-        | ControlSpec::Lqr { control_loop, .. } => {
+        | ControlSpec::Lqr { control_loop, .. }
+        | ControlSpec::Mppi { control_loop, .. } => {
             (limits(control_loop)?, inner_loop(control_loop)?)
         }
         // Open-loop torques are applied as written unless a limit is given.
@@ -196,6 +200,67 @@ pub(crate) fn build_controller(
         ),
     };
     Ok(Controller::new(command, limits, inner, dt, believed_robot))
+}
+
+/// The planner of `[control] type = "mppi"` (None for every other type), its planning step a
+/// whole multiple of the control tick `dt`.
+pub(crate) fn build_planner(spec: &ControlSpec, dt: f64) -> Result<Option<MppiSettings>> {
+    let ControlSpec::Mppi {
+        samples,
+        horizon,
+        step,
+        temperature,
+        noise,
+        noise_correlation,
+        seed,
+        q_position,
+        q_heading,
+        q_hitch,
+        collision_cost,
+        terminal_weight,
+        smoothing,
+        max_hitch_angle,
+        obstacles,
+        ..
+    } = spec
+    else {
+        return Ok(None);
+    };
+    let defaults = MppiSettings::default();
+    let settings = MppiSettings {
+        samples: match samples {
+            None => defaults.samples,
+            Some(n) => usize::try_from(*n).unwrap_or(usize::MAX),
+        },
+        horizon: horizon.unwrap_or(defaults.horizon),
+        step: step.unwrap_or(defaults.step),
+        temperature: temperature.unwrap_or(defaults.temperature),
+        noise: noise.unwrap_or(defaults.noise),
+        correlation: noise_correlation.unwrap_or(defaults.correlation),
+        seed: seed.unwrap_or(defaults.seed),
+        position: q_position.unwrap_or(defaults.position),
+        heading: q_heading.unwrap_or(defaults.heading),
+        hitch: q_hitch.unwrap_or(defaults.hitch),
+        collision: collision_cost.unwrap_or(defaults.collision),
+        terminal: terminal_weight.unwrap_or(defaults.terminal),
+        smoothing: smoothing.unwrap_or(defaults.smoothing),
+        max_hitch_angle: max_hitch_angle.unwrap_or(defaults.max_hitch_angle),
+        obstacles: obstacles
+            .iter()
+            .flatten()
+            .map(|polygon| polygon.iter().map(|&[x, y]| Vector2::new(x, y)).collect())
+            .collect(),
+    };
+    settings.validate()?;
+    let ticks = settings.step / dt;
+    if (ticks - ticks.round()).abs() > 1e-6 * ticks || ticks.round() < 1.0 {
+        return Err(Error::invalid(
+            "control.step",
+            settings.step,
+            format!("must be a whole multiple of integrator.dt = {dt} s"),
+        ));
+    }
+    Ok(Some(settings))
 }
 
 /// The Kanayama gains of `[control]` (kanayama, and the outer loop of hitch-cascade).

@@ -18,6 +18,7 @@ use nalgebra::Vector2;
 use crate::control::{Command, Controller, Track};
 use crate::error::{Error, Result};
 use crate::model::{Dynamics, Model};
+use crate::mppi::MppiSettings;
 use crate::reference::Reference;
 use crate::reversing::{lqr_design, LqrWeights};
 use crate::scenario::{Method, Scenario};
@@ -26,7 +27,7 @@ use crate::stepper::{Stepper, StepperSettings};
 use crate::validate::{check, setting};
 use crate::vehicle::Vehicle;
 
-pub(crate) use control::build_controller;
+pub(crate) use control::{build_controller, build_planner};
 pub use written::written_out;
 
 /// How the plant is integrated between control ticks (`[integrator]`, checked).
@@ -97,6 +98,8 @@ pub struct Resolved {
     pub initial: State,
     /// The plant's torque disturbance.
     pub torque_noise: TorqueNoise,
+    /// The MPPI planner's settings (`type = "mppi"`), run every `step` seconds.
+    pub planner: Option<MppiSettings>,
 }
 
 /// Resolves a scenario whose referenced files are already loaded ([`Scenario::resolve`]); every
@@ -148,6 +151,7 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
     let swivel = model_spec.swivel_disturbance.into();
     let plant = Model::new(plant_vehicle, model_spec.dynamics, swivel)?;
     let controller = build_controller(&scenario.control, dt, &controller_vehicle.robot)?;
+    let planner = build_planner(&scenario.control, dt)?;
     let controller_model = Model::new(controller_vehicle, model_spec.dynamics, swivel)?;
 
     let reference = scenario
@@ -211,7 +215,10 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
     }
     let schedule_end = match &controller.command {
         Command::Torque(s) | Command::Velocity(s) => Some(s.end()),
-        Command::Kanayama { .. } | Command::HitchCascade(_) | Command::Lqr { .. } => None,
+        Command::Kanayama { .. }
+        | Command::HitchCascade(_)
+        | Command::Lqr { .. }
+        | Command::Planned(_) => None,
     };
     let t_end = setting(
         "stop.t_end",
@@ -320,6 +327,7 @@ pub fn resolve(scenario: &Scenario) -> Result<Resolved> {
             sigma: disturbance.torque_noise,
             seed: disturbance.seed,
         },
+        planner,
     })
 }
 
@@ -353,6 +361,7 @@ impl Stepper {
 fn control_type(command: &Command) -> &'static str {
     match command {
         Command::Lqr { .. } => "lqr",
+        Command::Planned(_) => "mppi",
         _ => "hitch-cascade",
     }
 }

@@ -3,7 +3,7 @@
 //!
 //! Filled: the whole vehicle (every robot, trailer and caster key, from the preset and the
 //! overrides), `[model]`, `[integrator]`, `[output]`, `[disturbance]` (plain structs with
-//! defaults), the Kanayama gains, `track`, the cascade's gains and the LQR's weights, `inner`, the command limits, the inner-loop gains and
+//! defaults), the Kanayama gains, `track`, the cascade's gains, the LQR's weights and the MPPI settings, `inner`, the command limits, the inner-loop gains and
 //! torque limit that apply, `stop.t_end`, `stop.jackknife_angle` and the initial state the run
 //! starts from. Kept as written: the reference's optional keys (docs/scenario.md lists their
 //! defaults).
@@ -100,6 +100,42 @@ pub fn written_out(scenario: &Scenario, resolved: &Resolved) -> Result<Scenario>
                 r_speed.get_or_insert(weights.speed);
                 r_yaw_rate.get_or_insert(weights.yaw_rate);
                 max_hitch_angle.get_or_insert(weights.max_hitch_angle);
+            }
+            fill_loop(control_loop);
+        }
+        ControlSpec::Mppi {
+            samples,
+            horizon,
+            step,
+            temperature,
+            noise,
+            noise_correlation,
+            seed,
+            q_position,
+            q_heading,
+            q_hitch,
+            collision_cost,
+            terminal_weight,
+            smoothing,
+            max_hitch_angle,
+            control_loop,
+            ..
+        } => {
+            if let Some(used) = &resolved.planner {
+                samples.get_or_insert(used.samples as u64);
+                horizon.get_or_insert(used.horizon);
+                step.get_or_insert(used.step);
+                temperature.get_or_insert(used.temperature);
+                noise.get_or_insert(used.noise);
+                noise_correlation.get_or_insert(used.correlation);
+                seed.get_or_insert(used.seed);
+                q_position.get_or_insert(used.position);
+                q_heading.get_or_insert(used.heading);
+                q_hitch.get_or_insert(used.hitch);
+                collision_cost.get_or_insert(used.collision);
+                terminal_weight.get_or_insert(used.terminal);
+                smoothing.get_or_insert(used.smoothing);
+                max_hitch_angle.get_or_insert(used.max_hitch_angle);
             }
             fill_loop(control_loop);
         }

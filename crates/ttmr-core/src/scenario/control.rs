@@ -26,6 +26,8 @@ pub enum ControlKind {
     HitchCascade,
     /// LQR on the chain linearized about the last trailer's reference.
     Lqr,
+    /// MPPI: sampled rollouts of the model along the last trailer's reference, with obstacles.
+    Mppi,
 }
 
 /// One piece of a schedule: holds until `until` (s).
@@ -165,6 +167,57 @@ pub enum ControlSpec {
         #[serde(flatten)]
         control_loop: LoopSpec,
     },
+    /// MPPI along the last trailer's reference (docs/mppi.md).
+    Mppi {
+        /// Sampled command sequences per planning step.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        samples: Option<u64>,
+        /// Rollout horizon, s.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        horizon: Option<f64>,
+        /// Planning step, s (a whole multiple of integrator.dt).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        step: Option<f64>,
+        /// λ of the sample weights.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        temperature: Option<f64>,
+        /// [σ_v, σ_ω] of the command noise, m/s and rad/s.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        noise: Option<[f64; 2]>,
+        /// Correlation of the noise from one planning step to the next, in [0, 1).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        noise_correlation: Option<f64>,
+        /// Seed of the noise.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        seed: Option<u64>,
+        /// Weight on the last trailer's squared position error, 1/(m²·s).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        q_position: Option<f64>,
+        /// Weight on its squared heading error, 1/(rad²·s).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        q_heading: Option<f64>,
+        /// Weight on the squared hitch angles, 1/(rad²·s).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        q_hitch: Option<f64>,
+        /// Cost per second of a collision or of a hitch angle beyond max_hitch_angle.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        collision_cost: Option<f64>,
+        /// Weight of the tracking cost at the horizon's end, s.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        terminal_weight: Option<f64>,
+        /// [r_v, r_ω]: weights on the squared command change per planning step.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        smoothing: Option<[f64; 2]>,
+        /// Hitch angle beyond which a rollout pays the collision cost, rad.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        max_hitch_angle: Option<f64>,
+        /// Obstacles: polygons of [x, y] vertices, m.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        obstacles: Option<Vec<Vec<[f64; 2]>>>,
+        /// Saturation and inner loop.
+        #[serde(flatten)]
+        control_loop: LoopSpec,
+    },
 }
 
 impl Default for ControlSpec {
@@ -189,6 +242,7 @@ impl ControlSpec {
             ControlSpec::VelocitySchedule { .. } => ControlKind::VelocitySchedule,
             ControlSpec::HitchCascade { .. } => ControlKind::HitchCascade,
             ControlSpec::Lqr { .. } => ControlKind::Lqr,
+            ControlSpec::Mppi { .. } => ControlKind::Mppi,
         }
     }
 
@@ -198,7 +252,8 @@ impl ControlSpec {
             ControlSpec::Kanayama { control_loop, .. }
             | ControlSpec::VelocitySchedule { control_loop, .. }
             | ControlSpec::HitchCascade { control_loop, .. }
-            | ControlSpec::Lqr { control_loop, .. } => Some(control_loop),
+            | ControlSpec::Lqr { control_loop, .. }
+            | ControlSpec::Mppi { control_loop, .. } => Some(control_loop),
             ControlSpec::TorqueSchedule { .. } => None,
         }
     }
@@ -240,6 +295,20 @@ struct ControlTable {
     q_hitch: Option<f64>,
     r_speed: Option<f64>,
     r_yaw_rate: Option<f64>,
+    samples: Option<u64>,
+    horizon: Option<f64>,
+    step: Option<f64>,
+    temperature: Option<f64>,
+    #[serde(default, deserialize_with = "super::exact::option_pair")]
+    noise: Option<[f64; 2]>,
+    noise_correlation: Option<f64>,
+    seed: Option<u64>,
+    collision_cost: Option<f64>,
+    terminal_weight: Option<f64>,
+    #[serde(default, deserialize_with = "super::exact::option_pair")]
+    smoothing: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "super::exact::option_polygons")]
+    obstacles: Option<Vec<Vec<[f64; 2]>>>,
 }
 
 impl ControlTable {
@@ -263,6 +332,12 @@ impl ControlTable {
             ("q_hitch", self.q_hitch),
             ("r_speed", self.r_speed),
             ("r_yaw_rate", self.r_yaw_rate),
+            ("horizon", self.horizon),
+            ("step", self.step),
+            ("temperature", self.temperature),
+            ("noise_correlation", self.noise_correlation),
+            ("collision_cost", self.collision_cost),
+            ("terminal_weight", self.terminal_weight),
         ];
         let mut set: Vec<&'static str> = numbers
             .iter()
@@ -274,6 +349,11 @@ impl ControlTable {
             ("inner", self.inner.is_some()),
             ("compensate_swivel", self.compensate_swivel.is_some()),
             ("segments", self.segments.is_some()),
+            ("samples", self.samples.is_some()),
+            ("noise", self.noise.is_some()),
+            ("smoothing", self.smoothing.is_some()),
+            ("seed", self.seed.is_some()),
+            ("obstacles", self.obstacles.is_some()),
         ] {
             if present {
                 set.push(key);
@@ -312,6 +392,27 @@ impl ControlTable {
                     "r_speed",
                     "r_yaw_rate",
                     "max_hitch_angle",
+                ][..],
+                &LOOP,
+            ]
+            .concat(),
+            ControlKind::Mppi => [
+                &[
+                    "samples",
+                    "horizon",
+                    "step",
+                    "temperature",
+                    "noise",
+                    "noise_correlation",
+                    "seed",
+                    "q_position",
+                    "q_heading",
+                    "q_hitch",
+                    "collision_cost",
+                    "terminal_weight",
+                    "smoothing",
+                    "max_hitch_angle",
+                    "obstacles",
                 ][..],
                 &LOOP,
             ]
@@ -378,6 +479,24 @@ impl ControlTable {
                 r_speed: self.r_speed,
                 r_yaw_rate: self.r_yaw_rate,
                 max_hitch_angle: self.max_hitch_angle,
+                control_loop,
+            },
+            ControlKind::Mppi => ControlSpec::Mppi {
+                samples: self.samples,
+                horizon: self.horizon,
+                step: self.step,
+                temperature: self.temperature,
+                noise: self.noise,
+                noise_correlation: self.noise_correlation,
+                seed: self.seed,
+                q_position: self.q_position,
+                q_heading: self.q_heading,
+                q_hitch: self.q_hitch,
+                collision_cost: self.collision_cost,
+                terminal_weight: self.terminal_weight,
+                smoothing: self.smoothing,
+                max_hitch_angle: self.max_hitch_angle,
+                obstacles: self.obstacles,
                 control_loop,
             },
         })

@@ -46,6 +46,33 @@ pub(crate) fn option_pairs<'de, D: Deserializer<'de>>(
         .map(Some)
 }
 
+/// Polygons as written: each a list of `[x, y]` points.
+pub(crate) type Polygons = Vec<Vec<[f64; 2]>>;
+
+/// An optional list of polygons, each a list of `[x, y]` points of exactly two numbers.
+pub(crate) fn option_polygons<'de, D: Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<Polygons>, D::Error> {
+    let Some(polygons) = Option::<Vec<Vec<Vec<f64>>>>::deserialize(deserializer)? else {
+        return Ok(None);
+    };
+    polygons
+        .into_iter()
+        .enumerate()
+        .map(|(i, polygon)| {
+            polygon
+                .into_iter()
+                .enumerate()
+                .map(|(j, point)| {
+                    two::<D::Error>(point)
+                        .map_err(|e| D::Error::custom(format!("polygon {i}, point {j}: {e}")))
+                })
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
 /// An optional `[first, last, count]`, exactly three items.
 pub(crate) fn option_linspace<'de, D: Deserializer<'de>>(
     deserializer: D,

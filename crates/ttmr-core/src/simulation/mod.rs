@@ -22,6 +22,7 @@ use crate::energy::kinetic_energy;
 use crate::error::{Error, Result};
 use crate::integrate::{Dopri5, Dopri5Settings};
 use crate::model::{Dynamics, Model};
+use crate::mppi::Planner;
 use crate::random::Stream;
 use crate::reference::Reference;
 use crate::resolve::{resolve, Resolved};
@@ -254,6 +255,20 @@ impl SizedCall for Run<'_, '_> {
             Method::Rk4 => Integrator::Rk4,
         };
         let drive = Drive::Controller(resolved.reference.as_ref());
+        // MPPI plans between ticks, every `step` seconds, from the state at the tick.
+        let mut planner = match (&resolved.planner, &resolved.reference) {
+            (Some(settings), Some(reference)) => {
+                let every = (settings.step / dt).round().max(1.0) as u64;
+                let planner = Planner::new(
+                    resolved.controller_model.clone(),
+                    &resolved.controller,
+                    reference.clone(),
+                    settings.clone(),
+                )?;
+                Some((planner, every))
+            }
+            _ => None,
+        };
         let mut stats = Stats::new(dt, kinematic, controller.inner.max_torque);
         let mut y = SVector::<f64, N>::from_fn(|i, _| resolved.initial[i]);
         let mut t = 0.0;
@@ -263,6 +278,12 @@ impl SizedCall for Run<'_, '_> {
         loop {
             let h = (t_end - t).min(dt);
             let last = h <= dt * 1e-9;
+            if let Some((planner, every)) = planner.as_mut() {
+                if tick % *every == 0 && !last {
+                    let command = planner.plan(t, &y.as_slice()[..dim])?;
+                    controller.command = Command::Planned(command);
+                }
+            }
             let decision = decide::<U, N, f64, f64>(
                 plant,
                 &mut controller,
