@@ -231,7 +231,7 @@ method = "rk4"                      # rk4 (fixed step) | dopri5 (adaptive)
 dt = 0.001                          # s: RK4 step, DP5 maximum step and control period
 {tolerance_lines}
 [control]
-type = "kanayama"                   # kanayama | hitch-cascade | lqr | torque-schedule | velocity-schedule
+type = "kanayama"                   # kanayama | hitch-cascade | lqr | mppi | torque-schedule | velocity-schedule
 track = "robot"                     # robot | trailer (for reversing): the body that follows the reference
 inner = "ideal"                     # ideal | pi | computed-torque
 {gain_lines}{limit_lines}# Open loop instead (no [reference] needed), this table becomes:
@@ -240,6 +240,8 @@ inner = "ideal"                     # ideal | pi | computed-torque
 # Backing up a chain by its last trailer's path (docs/reversing.md; no `track`, reverse = true):
 # type = "hitch-cascade"            # keys hitch_gain (1/s), max_hitch_angle (rad), k_x, k_y, k_theta
 # type = "lqr"                      # keys q_position, q_heading, q_hitch, r_speed, r_yaw_rate, max_hitch_angle
+# Sampling-based MPC with obstacles (docs/mppi.md):
+# type = "mppi"                     # keys samples, horizon, step, temperature, noise, obstacles, …
 
 [reference]
 type = "circle"                     # circle | waypoints | figure-eight | lane-change | line | reverse-line | csv
