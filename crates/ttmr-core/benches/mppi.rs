@@ -16,8 +16,8 @@ fn cycle(c: &mut Criterion) {
         "/../../scenarios/mppi-reverse-parking.toml"
     );
     let text = std::fs::read_to_string(path).expect("bundled scenario");
-    let simulation = Simulation::new(&Scenario::from_toml_str(&text).expect("parses"))
-        .expect("resolves");
+    let simulation =
+        Simulation::new(&Scenario::from_toml_str(&text).expect("parses")).expect("resolves");
     let resolved = simulation.resolved();
     let mut settings = resolved.planner.clone().expect("an mppi scenario");
     settings.samples = 1024;
