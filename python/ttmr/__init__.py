@@ -20,7 +20,8 @@ as the ``ttmr`` command line), so a scenario run here gives the CLI's numbers::
     fitted = ttmr.fit(scenario, "log.csv", ["vehicle.trailer.body_mass"])  # from logs
     print(fitted.report())                      # estimates ± standard errors (docs/fit.md)
 
-Plots (``pip install 'ttmr[plot]'``) are in :mod:`ttmr.plot`. Sweeps: ``ttmr.sweep(path)`` on this
+MPPI from a Python loop: :class:`ttmr.mppi.Planner` (docs/mppi.md). Plots
+(``pip install 'ttmr[plot]'``) are in :mod:`ttmr.plot`. Sweeps: ``ttmr.sweep(path)`` on this
 machine, ``ttmr.dask.sweep(client, path)`` on a Dask cluster (docs/sweep.md).
 """
 

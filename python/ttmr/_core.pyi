@@ -15,6 +15,7 @@ __all__ = [
     "Scenario",
     "Result",
     "Model",
+    "Planner",
     "Stepper",
     "_sensitivity",
     "_fit",
@@ -212,6 +213,32 @@ class _Sensitivities(TypedDict):
     """Names of the n state components."""
     keys: list[str]
     """The p keys, in column order."""
+
+@final
+class Planner:
+    """The MPPI planner of a scenario with ``[control] type = "mppi"`` (docs/mppi.md)."""
+
+    def __new__(cls, scenario: Scenario) -> Planner: ...
+    def plan(self, t: float, state: _Floats) -> _FloatArray:
+        """One cycle at time t from state; the command [v_q, omega_q] to hold for one step."""
+    @property
+    def nominal(self) -> _FloatArray:
+        """The plan, one [v_q, omega_q] per planning step, shape (H, 2)."""
+    @property
+    def costs(self) -> _FloatArray:
+        """The samples' costs of the last cycle, shape (K,)."""
+    @property
+    def step(self) -> float:
+        """The planning period and rollout step, s."""
+    @property
+    def samples(self) -> int:
+        """Samples per cycle."""
+    @property
+    def obstacles(self) -> list[_FloatArray]:
+        """The map's polygons, each (m, 2), m."""
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the state components ``plan`` takes."""
 
 @final
 class Stepper:

@@ -33,7 +33,7 @@ use crate::footprint::{overlaps, robot_outline, trailer_outline, ConvexPolygon};
 use crate::geometry::Bounds;
 use crate::model::Model;
 use crate::random::{mix, Stream, GOLDEN_GAMMA};
-use crate::reference::{wrap, Reference};
+use crate::reference::{wrap, Reference, ReferenceSample};
 use crate::state::{with_sizes, SizedCall, State, THETA_Q};
 use crate::tick::{tick, Drive, Plant};
 
@@ -220,6 +220,8 @@ pub struct Planner {
     costs: Vec<f64>,
     /// Σ_k w_k ε_k per planning step (scratch of a cycle).
     update: Vec<Vector2<f64>>,
+    /// The reference at the end of every planning step of the cycle (shared by the samples).
+    targets: Vec<ReferenceSample>,
     /// Cycles planned.
     cycle: u64,
 }
@@ -259,6 +261,7 @@ impl Planner {
             noise: vec![Vector2::zeros(); steps * settings.samples],
             costs: vec![0.0; settings.samples],
             update: vec![Vector2::zeros(); steps],
+            targets: Vec::with_capacity(steps),
             model,
             controller,
             reference,
@@ -336,10 +339,15 @@ impl SizedCall for Cycle<'_> {
         let Cycle { planner, t, state } = self;
         let y = SVector::<f64, N>::from_fn(|i, _| state[i]);
         let steps = planner.steps;
+        let step = planner.settings.step;
+        planner.targets.clear();
+        planner
+            .targets
+            .extend((1..=steps).map(|j| planner.reference.sample(t + j as f64 * step)));
         let scope = Rollouts {
             model: &planner.model,
             controller: &planner.controller,
-            reference: &planner.reference,
+            targets: &planner.targets,
             settings: &planner.settings,
             obstacles: &planner.obstacles,
             nominal: &planner.nominal,
@@ -395,7 +403,7 @@ impl SizedCall for Cycle<'_> {
 struct Rollouts<'a> {
     model: &'a Model,
     controller: &'a Controller,
-    reference: &'a Reference,
+    targets: &'a [ReferenceSample],
     settings: &'a MppiSettings,
     obstacles: &'a [Obstacle],
     nominal: &'a [Vector2<f64>],
@@ -465,8 +473,7 @@ impl Rollouts<'_> {
                 return f64::INFINITY;
             };
             state = next;
-            let t_next = self.t + (j + 1) as f64 * step;
-            let (tracking, penalty) = self.state_cost::<U, N>(t_next, &state);
+            let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], &state);
             cost += step * (tracking + penalty);
             if j + 1 == steps {
                 cost += settings.terminal * tracking;
@@ -475,10 +482,11 @@ impl Rollouts<'_> {
         cost
     }
 
-    /// The tracking cost and the penalties (hitch, collision) of `state` at time `t`.
+    /// The tracking cost against the reference sample `r` and the penalties (hitch, collision)
+    /// of `state`.
     fn state_cost<const U: usize, const N: usize>(
         &self,
-        t: f64,
+        r: &ReferenceSample,
         state: &SVector<f64, N>,
     ) -> (f64, f64) {
         let settings = self.settings;
@@ -487,7 +495,6 @@ impl Rollouts<'_> {
         let vehicle = model.vehicle();
         let last = layout.trailers - 1;
         let (robot, trailers) = model.body_positions::<U, N>(state);
-        let r = self.reference.sample(t);
         let n = trailers[last];
         let theta_n = state[layout.theta_trailer(last)];
         let (dx, dy) = (n.x - r.x, n.y - r.y);

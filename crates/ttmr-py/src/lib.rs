@@ -10,6 +10,7 @@ mod fit;
 mod input;
 mod interrupt;
 mod model;
+mod mppi;
 mod record;
 mod run;
 mod scenario;
@@ -28,6 +29,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<record::PyRecord>()?;
     m.add_class::<model::PyModel>()?;
     m.add_class::<stepper::PyStepper>()?;
+    m.add_class::<mppi::PyPlanner>()?;
     m.add_function(wrap_pyfunction!(stepper::_sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit::_fit, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
