@@ -298,11 +298,7 @@ fn run(
         &plot::figures(
             &record,
             simulation.model(),
-            simulation
-                .resolved()
-                .planner
-                .as_ref()
-                .map_or(&[][..], |planner| &planner.obstacles),
+            simulation.obstacles(),
             &figure_options,
         ),
         figure_formats,
@@ -313,7 +309,7 @@ fn run(
         w.write_all(resolved.as_bytes())
     })?;
     if scenario.output.replay {
-        replay::write_page(&dir, &record, simulation.model())?;
+        replay::write_page(&dir, &record, &simulation)?;
     } else {
         output::remove_file(&dir.join(replay::REPLAY_FILE))?;
     }

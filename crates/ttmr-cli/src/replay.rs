@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use ttmr_core::fit::Log;
-use ttmr_core::{Model, Record, Summary};
+use ttmr_core::{Record, Simulation, Summary};
 
 use crate::error::CliError;
 use crate::output::{write_atomic, SUMMARY_FILE};
@@ -17,9 +17,9 @@ pub const REPLAY_FILE: &str = "replay.html";
 /// The run's scenario with every default written out (as `ttmr check` prints it).
 pub const SCENARIO_FILE: &str = "scenario.toml";
 
-/// Writes `dir/replay.html` for `record`, a run of `model`.
-pub fn write_page(dir: &Path, record: &Record, model: &Model) -> Result<(), CliError> {
-    let page = ttmr_replay::page(record, model)?;
+/// Writes `dir/replay.html` for `record`, a run of `simulation`.
+pub fn write_page(dir: &Path, record: &Record, simulation: &Simulation) -> Result<(), CliError> {
+    let page = ttmr_replay::page(record, simulation.model(), simulation.obstacles())?;
     write_atomic(&dir.join(REPLAY_FILE), |w| w.write_all(page.as_bytes()))
 }
 
@@ -88,16 +88,19 @@ pub fn replay(request: &Request) -> Result<String, CliError> {
         Some(path) => path.to_path_buf(),
         None => folder.join(REPLAY_FILE),
     };
-    let page = ttmr_replay::page(&record, loaded.simulation.model()).map_err(|e| match e {
-        ttmr_core::Error::Scenario {
-            location: None,
-            message,
-        } => CliError::from(ttmr_core::Error::Scenario {
-            location: Some(source.clone()),
-            message: format!("{message} (the vehicle is {})", scenario_path.display()),
-        }),
-        other => CliError::from(other),
-    })?;
+    let simulation = &loaded.simulation;
+    let page = ttmr_replay::page(&record, simulation.model(), simulation.obstacles()).map_err(
+        |e| match e {
+            ttmr_core::Error::Scenario {
+                location: None,
+                message,
+            } => CliError::from(ttmr_core::Error::Scenario {
+                location: Some(source.clone()),
+                message: format!("{message} (the vehicle is {})", scenario_path.display()),
+            }),
+            other => CliError::from(other),
+        },
+    )?;
     write_atomic(&out, |w| w.write_all(page.as_bytes()))?;
     Ok(format!("replay in {}\n", out.display()))
 }

@@ -89,7 +89,7 @@ impl PyRecord {
     fn replay_html(&self, py: Python<'_>) -> PyResult<String> {
         core(py, || {
             let simulation = Simulation::new(&self.scenario)?;
-            ttmr_replay::page(&self.record, simulation.model())
+            ttmr_replay::page(&self.record, simulation.model(), simulation.obstacles())
         })
     }
 

@@ -19,7 +19,7 @@ use ttmr_core::simulation::trailer_column;
 use ttmr_core::sketch::Sketch;
 use ttmr_core::{Error, Model, Record, Result};
 
-use crate::palette::{DRAWBAR, ROBOT, TRAILER, WHEEL};
+use crate::palette::{DRAWBAR, OBSTACLE, ROBOT, TRAILER, WHEEL};
 
 /// At most this many frames (record rows) are embedded; longer records are decimated evenly,
 /// keeping the first and the last row. 2,000 frames keep the 60 s sharp-turn run near 1 MB.
@@ -34,11 +34,27 @@ const TEMPLATE: &str = include_str!("page.html");
 /// Where the template takes the data.
 const DATA_MARK: &str = "/*TTMR_REPLAY_DATA*/";
 
-/// The replay page of `record`, a run of `model`'s vehicle. Rows whose state is not finite are
-/// drawn as gaps; a record without the state columns of `model`'s layout (a CSV of another
-/// vehicle) is an error naming the first missing column.
-pub fn page(record: &Record, model: &Model) -> Result<String> {
-    let data = data(record, model)?;
+/// The replay page of `record`, a run of `model`'s vehicle, with `obstacles` (a planner's map,
+/// polygons in m; [`ttmr_core::Simulation::obstacles`]) drawn grey. Rows whose state is not
+/// finite are drawn as gaps; a record without the state columns of `model`'s layout (a CSV of
+/// another vehicle) is an error naming the first missing column.
+pub fn page(record: &Record, model: &Model, obstacles: &[Vec<Vector2<f64>>]) -> Result<String> {
+    let mut data = data(record, model)?;
+    // Only a map adds the key: pages without one keep their bytes.
+    if !obstacles.is_empty() {
+        let polygons: Vec<Value> = obstacles
+            .iter()
+            .map(|polygon| {
+                Value::Array(
+                    polygon
+                        .iter()
+                        .flat_map(|p| [round(p.x), round(p.y)])
+                        .collect(),
+                )
+            })
+            .collect();
+        data["obstacles"] = json!({"color": OBSTACLE, "polygons": polygons});
+    }
     let text = serde_json::to_string(&data).map_err(|e| Error::scenario(e.to_string()))?;
     // Inside <script>, "</" could close the element: JSON allows the escaped "<\/".
     let text = text.replace("</", "<\\/");

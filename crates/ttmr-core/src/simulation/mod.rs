@@ -157,6 +157,15 @@ impl Simulation {
         self.resolved.stop.jackknife_angle
     }
 
+    /// The obstacles of the planner's map (`control.obstacles` of `type = "mppi"`; empty for
+    /// every other controller), polygons in m.
+    pub fn obstacles(&self) -> &[Vec<Vector2<f64>>] {
+        self.resolved
+            .planner
+            .as_ref()
+            .map_or(&[], |planner| &planner.obstacles)
+    }
+
     /// The reference, if any.
     pub fn reference(&self) -> Option<&Reference> {
         self.resolved.reference.as_ref()
