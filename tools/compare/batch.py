@@ -17,10 +17,21 @@ Rows, all on one core unless said:
   constants as globals, compiled in) with an RK4 loop over the batch, storing the state at
   100 Hz; and the same with every vehicle's parameters passed at run time (an array per
   vehicle: what a Monte-Carlo study over parameters needs);
-- **numba prange** on two threads, for scaling.
+- **numba prange** on two threads, for scaling;
+- **JAX** (when installed: ``pip install -r tools/compare/requirements-jacobians.txt``):
+  ``jit(vmap(...))`` of the same right-hand side in ``jax.numpy``, float64, RK4 in a ``lax.scan``
+  that stores the 100 Hz samples, on the CPU; one call for the whole batch;
+- **MuJoCo** (when installed: ``pip install -r tools/compare/requirements.txt``):
+  ``mujoco.rollout`` of the whole batch (one initial state, each vehicle's torques) through
+  ``mujoco_model.py``, at the harness's step (10 ms, the largest within 5 mm of ttmr's exact
+  model), on one thread, against ``ttmr run_batch`` of the *exact* model by RK4 at the same 10 ms
+  and at 100 ms (the harness's largest ttmr step, still far inside MuJoCo's 5 mm).
 
-Before anything is timed, every row's state at every 100 Hz sample must agree with ttmr's to
-1e-6 (the same RK4 on two transcriptions of one model: they agree to rounding). JIT compilation
+Before anything is timed, every numba and JAX row's state at every 100 Hz sample must agree with
+ttmr's to 1e-6 (the same RK4 on two transcriptions of one model: they agree to rounding). MuJoCo
+cannot: its rolling constraints are soft contacts, so its check is the harness's accuracy limit,
+q and n within 5 mm of ttmr's exact model at the end of every run, and its row is compared per
+simulated vehicle-second rather than per step. JIT compilation
 is excluded (a warm-up call first). Times are the best and the median of ``--repeats`` rounds,
 round robin; the table gives ns per vehicle-step (one RK4 step of one vehicle).
 """
@@ -41,7 +52,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import scipy_model  # noqa: E402
-from run import T_END, scenario  # noqa: E402
+from run import MUJOCO_LIMIT, T_END, scenario  # noqa: E402
 
 try:
     import numba
@@ -54,6 +65,8 @@ STEPS = int(round(T_END / DT))
 EVERY = 10  # steps per recorded sample (100 Hz)
 BASE_TAU = (2.0, 2.2)  # N·m
 AGREEMENT = 1e-6
+MUJOCO_DT = 0.01  # s: the harness's MuJoCo step (run.py: the largest within 5 mm)
+COARSE_DT = 0.1  # s: ttmr's largest timed step in run.py
 
 # The model's constants, computed once as scipy_model does (globals: numba compiles them in).
 _MODEL = scipy_model.PaperModel(BASE_TAU)
@@ -228,6 +241,104 @@ def batch_prange(y0, parameters, dt, steps, every, out):
         _vehicle(y0, parameters[i], dt, steps, every, out[i])
 
 
+def jax_batch():
+    """``jit(vmap(...))`` of one vehicle by RK4 in ``jax.numpy`` (float64), parameters at run
+    time, the state every ``EVERY`` steps; ``None`` when JAX is not installed."""
+    # One core, like the other single-thread rows (XLA would spread the vmap over all cores).
+    os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
+                                       "intra_op_parallelism_threads=1")
+    try:
+        import jax  # noqa: PLC0415
+    except ImportError:
+        return None
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    def rhs(y, p):
+        R, r, d = p[0], p[1], p[2]
+        m_t, I_t, e_t, m_r, I_r, mb_rcm, m_cw = p[3], p[4], p[5], p[6], p[7], p[8], p[9]
+        theta_n, theta_q, v, w = y[2], y[3], y[6], y[7]
+        delta = theta_n - theta_q
+        s, c = jnp.sin(delta), jnp.cos(delta)
+        v_n = c * v - r * s * w
+        thetadot_n = -(s * v + r * c * w) / R
+        deltadot = thetadot_n - w
+        k = I_t / (R * R)
+        M11 = m_r + m_t * c * c + k * s * s
+        M12 = r * s * c * (k - m_t)
+        M22 = I_r + r * r * (m_t * s * s + k * c * c)
+        nv1 = (deltadot * (v * s * c * (k - m_t) - w * r * (m_t * c * c + k * s * s))
+               + e_t * r * w * thetadot_n / R - mb_rcm * w * w)
+        nv2 = (deltadot * r * (v * (m_t * s * s + k * c * c) - w * r * s * c * (k - m_t))
+               - e_t * r * thetadot_n * v / R + mb_rcm * w * v)
+        a, b = jnp.stack([p[10], p[12]]), jnp.stack([p[11], p[13]])
+        alpha = y[4:6] - theta_n
+        sa, ca = jnp.sin(alpha), jnp.cos(alpha)
+        rate = (-v * ((R * c + b * s) * sa + a * s * ca)
+                + w * r * ((R * s - b * c) * sa - a * c * ca)) / (d * R)
+        f = m_cw * d * rate * rate / R
+        td1 = jnp.sum(f * ((R * c + b * s) * ca - a * s * sa))
+        td2 = jnp.sum(f * r * ((b * c - R * s) * ca - a * c * sa))
+        f1 = p[14] - nv1 - td1
+        f2 = p[15] - nv2 - td2
+        det = M11 * M22 - M12 * M12
+        return jnp.stack([jnp.cos(theta_n) * v_n, jnp.sin(theta_n) * v_n, thetadot_n, w,
+                          rate[0], rate[1], (M22 * f1 - M12 * f2) / det,
+                          (M11 * f2 - M12 * f1) / det])
+
+    def rk4(y, p):
+        k1 = rhs(y, p)
+        k2 = rhs(y + 0.5 * DT * k1, p)
+        k3 = rhs(y + 0.5 * DT * k2, p)
+        k4 = rhs(y + DT * k3, p)
+        return y + DT / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def vehicle(y0, p):
+        def sample(y, _):
+            y = jax.lax.fori_loop(0, EVERY, lambda _, z: rk4(z, p), y)
+            return y, y
+
+        _, ys = jax.lax.scan(sample, y0, None, length=STEPS // EVERY)
+        return jnp.concatenate([y0[None, :], ys])
+
+    run = jax.jit(jax.vmap(vehicle, in_axes=(None, 0)))
+    return jax, lambda y0, parameters: run(y0, parameters).block_until_ready()
+
+
+def mujoco_batch(taus: list[tuple[float, float]]):
+    """``mujoco.rollout`` of the whole batch at the harness's step (one thread): a callable that
+    runs it and returns the end positions [x_q, y_q, x_n, y_n] of every vehicle, and the step;
+    ``None`` when MuJoCo is not installed."""
+    try:
+        import mujoco  # noqa: PLC0415
+        from mujoco import rollout  # noqa: PLC0415
+
+        import mujoco_model  # noqa: PLC0415
+    except ImportError:
+        return None
+    from dataclasses import replace  # noqa: PLC0415
+
+    vehicle = mujoco_model.MujocoVehicle(replace(mujoco_model.Physics(), timestep=MUJOCO_DT))
+    m, d = vehicle.model, vehicle.data
+    steps = vehicle.steps(T_END)
+    control = np.repeat(np.asarray(taus, dtype=float)[:, None, :], steps, axis=1)
+    initial = np.tile(vehicle.initial, (len(taus), 1))
+    size = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    states = np.empty((len(taus), steps, size))
+
+    def run() -> np.ndarray:
+        vehicle.reset()
+        rollout.rollout(m, d, initial, control, nstep=steps, state=states)
+        ends = np.empty((len(taus), 4))
+        for i in range(len(taus)):
+            mujoco.mj_setState(m, d, states[i, -1], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_kinematics(m, d)
+            ends[i] = vehicle.positions()
+        return ends
+
+    return mujoco, run, steps
+
+
 STATE_COLUMNS = ("x_n", "y_n", "theta_n", "theta_q", "psi_1", "psi_2", "v_q", "omega_q")
 
 
@@ -276,6 +387,52 @@ def main() -> None:
     if not worst <= AGREEMENT:
         sys.exit(1)
 
+    jax_run = jax_batch()
+    if jax_run is None:
+        print("JAX not installed: its row is skipped (pip install -r "
+              "tools/compare/requirements-jacobians.txt)")
+    else:
+        jax, jax_call = jax_run
+        out_jax = np.asarray(jax_call(y0, parameters))  # compiles, not timed
+        worst_jax = 0.0
+        for i, result in enumerate(results):
+            columns = np.column_stack([np.asarray(result[c]) for c in STATE_COLUMNS])
+            worst_jax = max(worst_jax, float(np.max(np.abs(out_jax[i] - columns))))
+        print(f"agreement, JAX {jax.__version__} against ttmr: worst {worst_jax:.2e} (required "
+              f"<= {AGREEMENT:g}): {'AGREE' if worst_jax <= AGREEMENT else 'DISAGREE'}")
+        if not worst_jax <= AGREEMENT:
+            sys.exit(1)
+
+    mujoco_run = mujoco_batch(taus)
+    exact = [ttmr.Scenario.from_toml(scenario("exact", "rk4", MUJOCO_DT, 1.0 / T_END, tau=t))
+             for t in taus]
+    if mujoco_run is None:
+        print("MuJoCo not installed: its row is skipped (pip install -r "
+              "tools/compare/requirements.txt)")
+    else:
+        mujoco, mujoco_call, mujoco_steps = mujoco_run
+        ends = mujoco_call()
+        exact_ends = np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
+                               for r in ttmr.run_batch(exact, threads=1)])
+        miss = float(np.max(np.hypot(ends[:, 0::2] - exact_ends[:, 0::2],
+                                     ends[:, 1::2] - exact_ends[:, 1::2])))
+        print(f"MuJoCo {mujoco.__version__} at {MUJOCO_DT * 1e3:g} ms against ttmr exact (RK4 at "
+              f"{MUJOCO_DT * 1e3:g} ms), q and n at {T_END:g} s: worst {miss * 1e3:.2f} mm "
+              f"(required <= {MUJOCO_LIMIT * 1e3:g} mm): "
+              f"{'WITHIN' if miss <= MUJOCO_LIMIT else 'OUTSIDE'}")
+        if not miss <= MUJOCO_LIMIT:
+            sys.exit(1)
+    # ttmr's exact model at the largest step the harness times (run.py: 1.5e-7 m there), its
+    # distance from the 10 ms runs checked here.
+    coarse = [ttmr.Scenario.from_toml(scenario("exact", "rk4", COARSE_DT, 1.0 / T_END, tau=t))
+              for t in taus]
+    fine_ends = np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
+                          for r in ttmr.run_batch(exact, threads=1)])
+    coarse_ends = np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
+                            for r in ttmr.run_batch(coarse, threads=1)])
+    print(f"ttmr exact RK4 at {COARSE_DT * 1e3:g} ms against {MUJOCO_DT * 1e3:g} ms, q and n at "
+          f"{T_END:g} s: worst {float(np.max(np.abs(coarse_ends - fine_ends))):.1e} m")
+
     def time_it(call) -> callable:
         times: list[float] = []
 
@@ -301,11 +458,23 @@ def main() -> None:
         "numba prange, 2 threads": time_it(
             lambda: batch_prange(y0, parameters, DT, STEPS, EVERY, out_prange)),
     }
+    step_of = dict.fromkeys(rows, DT)
+    if jax_run is not None:
+        rows["JAX jit(vmap), one intra-op thread"] = time_it(lambda: jax_call(y0, parameters))
+        step_of["JAX jit(vmap), one intra-op thread"] = DT
+    rows["ttmr run_batch exact, RK4 10 ms, 1 thread"] = time_it(
+        lambda: ttmr.run_batch(exact, threads=1))
+    step_of["ttmr run_batch exact, RK4 10 ms, 1 thread"] = MUJOCO_DT
+    rows["ttmr run_batch exact, RK4 100 ms, 1 thread"] = time_it(
+        lambda: ttmr.run_batch(coarse, threads=1))
+    step_of["ttmr run_batch exact, RK4 100 ms, 1 thread"] = COARSE_DT
+    if mujoco_run is not None:
+        rows["MuJoCo rollout 10 ms, 1 thread"] = time_it(mujoco_call)
+        step_of["MuJoCo rollout 10 ms, 1 thread"] = MUJOCO_DT
     for _ in range(args.repeats):
         for once in rows.values():
             once()
 
-    vehicle_steps = n * STEPS
     cpu = "unknown CPU"
     for line in Path("/proc/cpuinfo").read_text().splitlines():
         if line.startswith("model name"):
@@ -316,11 +485,15 @@ def main() -> None:
     print(f"batch: {n} vehicles x {STEPS} RK4 steps of {DT * 1e3:g} ms; best and median of "
           f"{args.repeats} rounds, ns per vehicle-step")
     reference = min(rows["ttmr run_batch, 1 thread, 100 Hz record"].times)
-    print(f"{'row':<44} {'best':>8} {'median':>8} {'/ ttmr 1 thread':>16}")
+    print("(rows marked * take 10 or 100 ms steps: their ns are per their own step; compare them "
+          "per simulated vehicle-second, the last column)")
+    print(f"{'row':<46} {'best':>8} {'median':>8} {'/ ttmr 1 thread':>16} {'us/vehicle-s':>13}")
     for label, once in rows.items():
         best, median = min(once.times), statistics.median(once.times)
-        print(f"{label:<44} {best / vehicle_steps * 1e9:8.1f} {median / vehicle_steps * 1e9:8.1f} "
-              f"{best / reference:16.2f}")
+        steps = n * int(round(T_END / step_of[label]))
+        mark = " *" if step_of[label] != DT else ""
+        print(f"{label + mark:<46} {best / steps * 1e9:8.1f} {median / steps * 1e9:8.1f} "
+              f"{best / reference:16.2f} {best / (n * T_END) * 1e6:13.2f}")
 
 
 if __name__ == "__main__":
