@@ -41,6 +41,7 @@
 pub mod error;
 pub mod geometry;
 pub mod input;
+pub mod lanes;
 pub mod location;
 pub mod random;
 pub mod scalar;

@@ -24,6 +24,7 @@ use crate::vehicle::{Vehicle, MAX_TRAILERS};
 
 mod analysis;
 mod derivatives;
+mod lanes;
 mod parameters;
 mod single;
 
@@ -586,12 +587,10 @@ impl<P: Real> Model<P> {
             // dependent divisions); positive definite iff m₁₁ > 0 and det > 0 (Sylvester).
             let (a, b, d) = (mass[(0, 0)], mass[(0, 1)], mass[(1, 1)]);
             let det = a * d - b * b;
-            let mut v = SVector::<S, U>::repeat(S::from(f64::NAN));
-            if a.re() > 0.0 && det.re() > 0.0 {
-                let inverse = S::one() / det;
-                v[0] = (d * rhs[0] - b * rhs[1]) * inverse;
-                v[1] = (a * rhs[1] - b * rhs[0]) * inverse;
-            }
+            let inverse = S::one() / det;
+            let mut v = SVector::<S, U>::zeros();
+            v[0] = ((d * rhs[0] - b * rhs[1]) * inverse).positive_or_nan(a, det);
+            v[1] = ((a * rhs[1] - b * rhs[0]) * inverse).positive_or_nan(a, det);
             return v;
         }
         S::solve_spd(&mass, &rhs).unwrap_or_else(|| SVector::repeat(S::from(f64::NAN)))

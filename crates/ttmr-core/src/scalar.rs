@@ -86,6 +86,17 @@ pub trait Real:
         }
     }
 
+    /// x where a > 0 and b > 0, NaN elsewhere (lane by lane for [`crate::lanes::Lanes`]): the
+    /// positive-definiteness test of the 2 × 2 solve of eq (19).
+    #[inline(always)]
+    fn positive_or_nan(self, a: Self, b: Self) -> Self {
+        if a.re() > 0.0 && b.re() > 0.0 {
+            self
+        } else {
+            Self::from(f64::NAN)
+        }
+    }
+
     /// x = M⁻¹ b for a symmetric positive definite M (Cholesky), `None` if M is not.
     fn solve_spd<const U: usize>(
         matrix: &SMatrix<Self, U, U>,

@@ -1,0 +1,117 @@
+//! SIMD lanes against the scalar path (issue 16): one RK4 step of L vehicles of one layout with
+//! their own parameters, as L scalar steps and as one step of `Model<Lanes<L>>` (bit-identical
+//! results, crates/ttmr-core/tests/lanes.rs). Throughput is in vehicle-steps; the ratio of the
+//! two rows is what lanes gain per core. `cargo bench -p ttmr-core --bench lanes`.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, Throughput};
+use nalgebra::{SVector, Vector2};
+use ttmr_core::integrate::rk4_step;
+use ttmr_core::lanes::{pack, Lanes};
+use ttmr_core::{Dynamics, Layout, Model, Swivel, Vehicle};
+
+/// L models of `layout`, masses and the caster trail moved lane by lane by a few per cent.
+fn models<const L: usize>(layout: Layout, dynamics: Dynamics) -> [Model; L] {
+    std::array::from_fn(|i| {
+        let mut vehicle = Vehicle::paper(layout);
+        let scale = 1.0 + 0.03 * i as f64;
+        vehicle.robot.body_mass *= scale;
+        vehicle.trailers[0].body_mass *= scale;
+        vehicle.trailers[0].caster.trail *= scale;
+        Model::new(vehicle, dynamics, Swivel::Modelled).expect("model")
+    })
+}
+
+/// A moving state of `model` with the layout's length N.
+fn state<const N: usize>(model: &Model, phase: f64) -> SVector<f64, N> {
+    let l = model.layout();
+    let mut y = SVector::<f64, N>::zeros();
+    y[2] = 0.3 + phase;
+    for j in 0..l.casters {
+        y[l.first_psi + j] = 0.5 + 0.3 * j as f64 + phase;
+    }
+    y[l.v_q()] = 0.5;
+    y[l.omega_q()] = 0.4;
+    y
+}
+
+fn bench<const L: usize, const N: usize>(
+    group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    layout: Layout,
+    dynamics: Dynamics,
+) {
+    let models = models::<L>(layout, dynamics);
+    let states: [SVector<f64, N>; L] = std::array::from_fn(|i| state(&models[i], 0.01 * i as f64));
+    let torques: [Vector2<f64>; L] =
+        std::array::from_fn(|i| Vector2::new(1.0 + 0.01 * i as f64, 1.2));
+    let h = 0.001;
+    group.throughput(Throughput::Elements(L as u64));
+    group.bench_function(format!("{name}/scalar-x{L}"), |b| {
+        b.iter(|| {
+            let mut out = [SVector::<f64, N>::zeros(); L];
+            for i in 0..L {
+                out[i] = rk4_step(
+                    &mut |_, y| models[i].state_derivative(y, &torques[i]),
+                    0.0,
+                    black_box(&states[i]),
+                    h,
+                );
+            }
+            out
+        })
+    });
+    let refs: [&Model; L] = std::array::from_fn(|i| &models[i]);
+    let lanes = Model::<Lanes<L>>::lanes(&refs).expect("one layout");
+    let packed = pack(&states);
+    let torque = Vector2::new(Lanes(torques.map(|t| t[0])), Lanes(torques.map(|t| t[1])));
+    group.bench_function(format!("{name}/lanes-{L}"), |b| {
+        b.iter(|| {
+            rk4_step(
+                &mut |_, y| lanes.state_derivative(y, &torque),
+                0.0,
+                black_box(&packed),
+                h,
+            )
+        })
+    });
+}
+
+fn rk4(c: &mut Criterion) {
+    let mut group = c.benchmark_group("lanes-rk4");
+    bench::<2, 8>(
+        &mut group,
+        "paper/fixed-casters",
+        Layout::FixedCasters,
+        Dynamics::Paper,
+    );
+    bench::<4, 8>(
+        &mut group,
+        "paper/fixed-casters",
+        Layout::FixedCasters,
+        Dynamics::Paper,
+    );
+    bench::<8, 8>(
+        &mut group,
+        "paper/fixed-casters",
+        Layout::FixedCasters,
+        Dynamics::Paper,
+    );
+    bench::<4, 10>(
+        &mut group,
+        "exact/four-casters",
+        Layout::FourCasters,
+        Dynamics::Exact,
+    );
+    bench::<8, 10>(
+        &mut group,
+        "exact/four-casters",
+        Layout::FourCasters,
+        Dynamics::Exact,
+    );
+    group.finish();
+}
+
+criterion_group!(benches, rk4);
+criterion_main!(benches);

@@ -1,0 +1,276 @@
+//! SIMD lanes (issue 16): [`Lanes`], L `f64` values of L vehicles that go through every
+//! operation of the model together, one vehicle per lane.
+//!
+//! The model is written over [`Real`]; `Model<Lanes<L>>` ([`crate::model::Model::lanes`]) holds L
+//! vehicles' constants (same layout, dynamics and swivel switch, their own parameters), and its
+//! `state_derivative` at a state of `Lanes<L>` evaluates eqs (4), (11)–(13), (19) for all L at
+//! once. Every lane operation is the `f64` operation of that lane (the same IEEE-754 add,
+//! multiply, divide and square root, the same `crate::trig` sine and cosine), so lane i of the
+//! result equals the scalar model of vehicle i bit for bit; the compiler packs the lanes into
+//! SIMD registers (`[f64; L]` arithmetic, no intrinsics).
+//!
+//! Branches on a value become per-lane selects where the model has them on the state (the 2 × 2
+//! solve's positive-definiteness test, clamps); [`Real::re`] is lane 0, which the model reads
+//! only while it is built, where [`crate::model::Model::lanes`] checks that every lane takes the
+//! same branch. Control laws are not lane code: they stay scalar.
+
+use std::iter::Sum;
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+use nalgebra::{SMatrix, SVector};
+use num_traits::{One, Zero};
+
+use crate::scalar::Real;
+use crate::trig;
+
+/// L vehicles' values of one quantity, lane i = vehicle i.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+impl<const L: usize> Lanes<L> {
+    /// The same value in every lane.
+    #[inline(always)]
+    pub fn splat(value: f64) -> Self {
+        Lanes([value; L])
+    }
+
+    /// Lane by lane f(x).
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut out = self.0;
+        for v in &mut out {
+            *v = f(*v);
+        }
+        Lanes(out)
+    }
+
+    /// Lane by lane f(a, b).
+    #[inline(always)]
+    fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut out = self.0;
+        for (v, o) in out.iter_mut().zip(other.0) {
+            *v = f(*v, o);
+        }
+        Lanes(out)
+    }
+}
+
+/// Lane `lane` of every component of a vector of lanes.
+pub fn lane<const L: usize, const N: usize>(
+    vector: &SVector<Lanes<L>, N>,
+    lane: usize,
+) -> SVector<f64, N> {
+    vector.map(|v| v.0[lane])
+}
+
+/// The vector of lanes whose lane i is `vectors[i]`.
+pub fn pack<const L: usize, const N: usize>(
+    vectors: &[SVector<f64, N>; L],
+) -> SVector<Lanes<L>, N> {
+    SVector::from_fn(|k, _| Lanes(std::array::from_fn(|i| vectors[i][k])))
+}
+
+impl<const L: usize> From<f64> for Lanes<L> {
+    #[inline(always)]
+    fn from(value: f64) -> Self {
+        Lanes::splat(value)
+    }
+}
+
+macro_rules! lane_operator {
+    ($trait:ident, $method:ident, $assign:ident, $assign_method:ident, $op:tt) => {
+        impl<const L: usize> $trait for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                self.zip(other, |a, b| a $op b)
+            }
+        }
+
+        impl<const L: usize> $assign for Lanes<L> {
+            #[inline(always)]
+            fn $assign_method(&mut self, other: Self) {
+                *self = *self $op other;
+            }
+        }
+    };
+}
+
+lane_operator!(Add, add, AddAssign, add_assign, +);
+lane_operator!(Sub, sub, SubAssign, sub_assign, -);
+lane_operator!(Mul, mul, MulAssign, mul_assign, *);
+lane_operator!(Div, div, DivAssign, div_assign, /);
+
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|v| -v)
+    }
+}
+
+impl<const L: usize> Zero for Lanes<L> {
+    #[inline(always)]
+    fn zero() -> Self {
+        Lanes::splat(0.0)
+    }
+    fn is_zero(&self) -> bool {
+        self.0.iter().all(|&v| v == 0.0)
+    }
+}
+
+impl<const L: usize> One for Lanes<L> {
+    #[inline(always)]
+    fn one() -> Self {
+        Lanes::splat(1.0)
+    }
+}
+
+impl<const L: usize> Sum for Lanes<L> {
+    /// Lane by lane as `f64`'s `Sum` (which starts from −0.0).
+    fn sum<I: Iterator<Item = Self>>(iter: I) -> Self {
+        iter.fold(Lanes::splat(-0.0), |a, b| a + b)
+    }
+}
+
+impl<const L: usize> Real for Lanes<L> {
+    /// Lane 0 (read only while a lane model is built; see the module docs).
+    #[inline(always)]
+    fn re(self) -> f64 {
+        self.0[0]
+    }
+
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (sin, cos) = trig::sin_cos_array(self.0);
+        (Lanes(sin), Lanes(cos))
+    }
+
+    #[inline(always)]
+    fn sin_cos_array<const K: usize>(x: [Self; K]) -> ([Self; K], [Self; K]) {
+        let mut sin = [Lanes::zero(); K];
+        let mut cos = [Lanes::zero(); K];
+        for k in 0..K {
+            (sin[k], cos[k]) = x[k].sin_cos();
+        }
+        (sin, cos)
+    }
+
+    #[inline(always)]
+    fn sin_cos_std(self) -> (Self, Self) {
+        (self.map(f64::sin), self.map(f64::cos))
+    }
+
+    /// Every lane `re` (the angle wraps of control laws, which are not lane code).
+    #[inline(always)]
+    fn with_re(self, re: f64) -> Self {
+        Lanes::splat(re)
+    }
+
+    #[inline(always)]
+    fn tanh(self) -> Self {
+        self.map(f64::tanh)
+    }
+
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+
+    #[inline]
+    fn asin(self) -> Self {
+        self.map(f64::asin)
+    }
+
+    #[inline]
+    fn atan(self) -> Self {
+        self.map(f64::atan)
+    }
+
+    #[inline(always)]
+    fn clamp_to(self, lo: f64, hi: f64) -> Self {
+        self.map(|v| v.clamp(lo, hi))
+    }
+
+    #[inline(always)]
+    fn positive_or_nan(self, a: Self, b: Self) -> Self {
+        let mut out = self.0;
+        for ((v, a), b) in out.iter_mut().zip(a.0).zip(b.0) {
+            if !(a > 0.0 && b > 0.0) {
+                *v = f64::NAN;
+            }
+        }
+        Lanes(out)
+    }
+
+    /// Lane by lane; a lane whose matrix is not positive definite gets NaN (never `None`).
+    fn solve_spd<const U: usize>(
+        matrix: &SMatrix<Self, U, U>,
+        rhs: &SVector<Self, U>,
+    ) -> Option<SVector<Self, U>> {
+        let mut out = SVector::<Self, U>::repeat(Lanes::splat(f64::NAN));
+        for i in 0..L {
+            let m = matrix.map(|v| v.0[i]);
+            let b = rhs.map(|v| v.0[i]);
+            if let Some(x) = f64::solve_spd(&m, &b) {
+                for k in 0..U {
+                    out[k].0[i] = x[k];
+                }
+            }
+        }
+        Some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_lane_is_its_own_f64_operation() {
+        let a = Lanes([0.3, -1.7, 2.5e-3, 7.0]);
+        let b = Lanes([1.1, 0.2, -4.0, 3.0]);
+        for i in 0..4 {
+            let (x, y) = (a.0[i], b.0[i]);
+            assert_eq!((a + b).0[i].to_bits(), (x + y).to_bits());
+            assert_eq!((a - b).0[i].to_bits(), (x - y).to_bits());
+            assert_eq!((a * b).0[i].to_bits(), (x * y).to_bits());
+            assert_eq!((a / b).0[i].to_bits(), (x / y).to_bits());
+            let (s, c) = (a * Lanes::splat(40.0)).sin_cos();
+            let (s1, c1) = <f64 as Real>::sin_cos(x * 40.0);
+            assert_eq!(
+                (s.0[i].to_bits(), c.0[i].to_bits()),
+                (s1.to_bits(), c1.to_bits())
+            );
+            assert_eq!(a.tanh().0[i].to_bits(), x.tanh().to_bits());
+        }
+        let nan = Lanes::<4>::one().positive_or_nan(a, b);
+        assert_eq!(nan.0.map(f64::is_nan), [false, true, true, false]);
+        let total: Lanes<4> = [a, b].into_iter().sum();
+        assert_eq!(total, a + b);
+        let zero: Lanes<2> = std::iter::empty().sum();
+        let scalar_zero: f64 = std::iter::empty::<f64>().sum();
+        assert_eq!(zero.0[0].to_bits(), scalar_zero.to_bits());
+    }
+
+    #[test]
+    fn a_solve_that_fails_in_one_lane_is_nan_there_only() {
+        let matrix = SMatrix::<Lanes<2>, 3, 3>::from_fn(|i, j| {
+            let d = if i == j { 2.0 } else { 0.5 };
+            Lanes([d, if i == j { -1.0 } else { 0.5 }])
+        });
+        let rhs = SVector::<Lanes<2>, 3>::repeat(Lanes([1.0, 1.0]));
+        let x = Lanes::solve_spd(&matrix, &rhs).unwrap();
+        let scalar = f64::solve_spd(&matrix.map(|v| v.0[0]), &rhs.map(|v| v.0[0])).unwrap();
+        for k in 0..3 {
+            assert_eq!(x[k].0[0], scalar[k]);
+            assert!(x[k].0[1].is_nan());
+        }
+    }
+}
