@@ -147,6 +147,9 @@ class Result:
     @property
     def scenario(self) -> Scenario:
         """The scenario that was run."""
+    @property
+    def obstacles(self) -> list[_FloatArray]:
+        """The planner's obstacles (an mppi scenario's map; else empty), each (m, 2), m."""
     def replay_html(self) -> str:
         """The animated replay page of this run, as ``ttmr run`` writes it (replay.html)."""
     def to_dict(self) -> dict[str, _FloatArray]:

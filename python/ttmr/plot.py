@@ -31,6 +31,8 @@ __all__ = ["animate", "figures", "hitch_angle", "path", "replay", "swivel_distur
 ROBOT = "#1f5fbf"
 TRAILER = "#d9731a"
 REFERENCE = "#777777"
+OBSTACLE = "#3d3d3d"
+"""The planner's obstacles (the CLI's ``palette::OBSTACLE``)."""
 PALETTE = (TRAILER, "#2a9d3c", "#8e44ad", "#c0392b")
 SNAPSHOTS = 8.0
 """About this many vehicle outlines are drawn along the path (as in the CLI)."""
@@ -137,7 +139,8 @@ def _draw_outlines(result: Result, ax: Axes) -> float | None:
 
 def path(result: Result, ax: Axes | None = None) -> Figure:
     """The path of the robot's q and the trailer's n (each trailer's n for a chain), the
-    reference dashed, and the vehicle's outlines every few seconds; equal axes, metres.
+    reference dashed, the planner's obstacles filled grey (mppi scenarios), and the vehicle's
+    outlines every few seconds; equal axes, metres.
     Draws into ``ax`` if given; returns the figure."""
     ax = _axes(ax, figsize=(7.0, 7.0))
     ax.plot(result["x_q"], result["y_q"], color=ROBOT, linewidth=1.6, label="robot q")
@@ -154,6 +157,16 @@ def path(result: Result, ax: Axes | None = None) -> Figure:
     x_ref, y_ref = result["x_ref"], result["y_ref"]
     if np.any(np.isfinite(x_ref) & np.isfinite(y_ref)):
         ax.plot(x_ref, y_ref, color=REFERENCE, linestyle="--", linewidth=1.4, label="reference")
+    for k, polygon in enumerate(result.obstacles):
+        ax.fill(
+            polygon[:, 0],
+            polygon[:, 1],
+            facecolor=OBSTACLE,
+            alpha=0.3,
+            edgecolor=OBSTACLE,
+            linewidth=1.0,
+            label="obstacles" if k == 0 else None,
+        )
     every = _draw_outlines(result, ax)
     if every is not None:
         ax.text(

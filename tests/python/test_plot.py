@@ -39,6 +39,41 @@ def test_path_draws_reference_and_outlines(result):
     plt.close(figure)
 
 
+def test_path_fills_the_planners_obstacles(result):
+    assert result.obstacles == []  # no planner, no map
+    block = [[1.0, 0.3], [1.4, 0.3], [1.4, 0.7], [1.0, 0.7]]
+    mppi = ttmr.run(
+        ttmr.Scenario.from_toml(
+            f"""
+            [vehicle]
+            preset = "paper-fixed-casters"
+            [control]
+            type = "mppi"
+            inner = "ideal"
+            samples = 16
+            horizon = 0.5
+            step = 0.1
+            obstacles = [{block}]
+            [reference]
+            type = "line"
+            start = [0.0, 0.0]
+            speed = 0.4
+            [stop]
+            t_end = 0.5
+            """
+        )
+    )
+    [polygon] = mppi.obstacles
+    assert polygon.tolist() == block
+    figure = plot.path(mppi)
+    ax = figure.axes[0]
+    filled = [p for p in ax.patches if p.get_label() == "obstacles"]
+    assert len(filled) == 1
+    assert filled[0].get_xy()[:4].tolist() == block
+    assert "obstacles" in [t.get_text() for t in ax.get_legend().get_texts()]
+    plt.close(figure)
+
+
 def test_plots_draw_into_given_axes(result):
     figure, axes = plt.subplots(2, 2)
     assert plot.hitch_angle(result, ax=axes[0, 0]) is figure

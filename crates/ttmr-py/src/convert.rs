@@ -303,3 +303,17 @@ pub fn array<'py>(
 ) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
     PyArray1::from_vec(py, values).reshape(shape.to_vec())
 }
+
+/// Polygons (an obstacle map) as a list of (m, 2) arrays of vertices.
+pub fn polygons<'py>(
+    py: Python<'py>,
+    polygons: &[Vec<nalgebra::Vector2<f64>>],
+) -> PyResult<Vec<Bound<'py, numpy::PyArrayDyn<f64>>>> {
+    polygons
+        .iter()
+        .map(|polygon| {
+            let values = polygon.iter().flat_map(|p| [p.x, p.y]).collect();
+            array(py, values, &[polygon.len(), 2])
+        })
+        .collect()
+}

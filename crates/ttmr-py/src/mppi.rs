@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use ttmr_core::mppi::Planner;
 use ttmr_core::Simulation;
 
-use crate::convert::{array, floats, vector};
+use crate::convert::{array, floats, polygons, vector};
 use crate::error::core;
 use crate::scenario::PyScenario;
 
@@ -97,15 +97,7 @@ impl PyPlanner {
     /// The map's obstacles, each an (m, 2) array of vertices in m.
     #[getter]
     fn obstacles<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, numpy::PyArrayDyn<f64>>>> {
-        self.planner
-            .settings()
-            .obstacles
-            .iter()
-            .map(|polygon| {
-                let values = polygon.iter().flat_map(|p| [p.x, p.y]).collect();
-                array(py, values, &[polygon.len(), 2])
-            })
-            .collect()
+        polygons(py, &self.planner.settings().obstacles)
     }
 
     /// Names of the state components `plan` takes, in order.

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList, PyTuple};
 use ttmr_core::{Record, Scenario, Simulation, Summary};
 
-use crate::convert::{quoted, vector};
+use crate::convert::{polygons, quoted, vector};
 use crate::error::core;
 use crate::scenario::PyScenario;
 
@@ -91,6 +91,14 @@ impl PyRecord {
             let simulation = Simulation::new(&self.scenario)?;
             ttmr_replay::page(&self.record, simulation.model(), simulation.obstacles())
         })
+    }
+
+    /// The planner's obstacles (`control.obstacles` of an mppi scenario; empty for every other
+    /// controller), each an (m, 2) array of vertices in m.
+    #[getter]
+    fn obstacles<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, numpy::PyArrayDyn<f64>>>> {
+        let simulation = core(py, || Simulation::new(&self.scenario))?;
+        polygons(py, simulation.obstacles())
     }
 
     /// All columns as a dict of float64 arrays, in CSV order.
