@@ -306,8 +306,8 @@ def jax_batch():
 
 
 def mujoco_batch(taus: list[tuple[float, float]]):
-    """``mujoco.rollout`` of the whole batch at the harness's step (one thread): a callable that
-    runs it and returns the end positions [x_q, y_q, x_n, y_n] of every vehicle, and the step;
+    """``mujoco.rollout`` of the whole batch at the harness's step (one thread): MuJoCo and a
+    callable that runs it and returns the end positions [x_q, y_q, x_n, y_n] of every vehicle;
     ``None`` when MuJoCo is not installed."""
     try:
         import mujoco  # noqa: PLC0415
@@ -336,7 +336,7 @@ def mujoco_batch(taus: list[tuple[float, float]]):
             ends[i] = vehicle.positions()
         return ends
 
-    return mujoco, run, steps
+    return mujoco, run
 
 
 STATE_COLUMNS = ("x_n", "y_n", "theta_n", "theta_q", "psi_1", "psi_2", "v_q", "omega_q")
@@ -374,14 +374,13 @@ def main() -> None:
     batch_runtime(y0, parameters, DT, STEPS, EVERY, out_runtime)
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
     batch_prange(y0, parameters, DT, STEPS, EVERY, out_prange)
-    results = ttmr.run_batch(recorded, threads=1)
-    worst = 0.0
-    for i, result in enumerate(results):
-        columns = np.column_stack([np.asarray(result[c]) for c in STATE_COLUMNS])
-        if columns.shape != (samples, 8):
-            sys.exit(f"vehicle {i}: ttmr recorded {columns.shape}, expected {(samples, 8)}")
-        for out in (out_compiled, out_runtime, out_prange):
-            worst = max(worst, float(np.max(np.abs(out[i] - columns))))
+    # ttmr's 100 Hz samples of every vehicle, (n, samples, 8): what every row must agree with.
+    ttmr_samples = np.array([np.column_stack([np.asarray(result[c]) for c in STATE_COLUMNS])
+                             for result in ttmr.run_batch(recorded, threads=1)])
+    if ttmr_samples.shape != (n, samples, 8):
+        sys.exit(f"ttmr recorded {ttmr_samples.shape}, expected {(n, samples, 8)}")
+    worst = max(float(np.max(np.abs(out - ttmr_samples)))
+                for out in (out_compiled, out_runtime, out_prange))
     print(f"agreement, {n} vehicles x {samples} samples x 8 states: worst {worst:.2e} "
           f"(required <= {AGREEMENT:g}): {'AGREE' if worst <= AGREEMENT else 'DISAGREE'}")
     if not worst <= AGREEMENT:
@@ -394,26 +393,27 @@ def main() -> None:
     else:
         jax, jax_call = jax_run
         out_jax = np.asarray(jax_call(y0, parameters))  # compiles, not timed
-        worst_jax = 0.0
-        for i, result in enumerate(results):
-            columns = np.column_stack([np.asarray(result[c]) for c in STATE_COLUMNS])
-            worst_jax = max(worst_jax, float(np.max(np.abs(out_jax[i] - columns))))
+        worst_jax = float(np.max(np.abs(out_jax - ttmr_samples)))
         print(f"agreement, JAX {jax.__version__} against ttmr: worst {worst_jax:.2e} (required "
               f"<= {AGREEMENT:g}): {'AGREE' if worst_jax <= AGREEMENT else 'DISAGREE'}")
         if not worst_jax <= AGREEMENT:
             sys.exit(1)
 
+    def end_positions(scenarios) -> np.ndarray:
+        """[x_q, y_q, x_n, y_n] of every run at its end."""
+        return np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
+                         for r in ttmr.run_batch(scenarios, threads=1)])
+
     mujoco_run = mujoco_batch(taus)
     exact = [ttmr.Scenario.from_toml(scenario("exact", "rk4", MUJOCO_DT, 1.0 / T_END, tau=t))
              for t in taus]
+    exact_ends = end_positions(exact)
     if mujoco_run is None:
         print("MuJoCo not installed: its row is skipped (pip install -r "
               "tools/compare/requirements.txt)")
     else:
-        mujoco, mujoco_call, mujoco_steps = mujoco_run
+        mujoco, mujoco_call = mujoco_run
         ends = mujoco_call()
-        exact_ends = np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
-                               for r in ttmr.run_batch(exact, threads=1)])
         miss = float(np.max(np.hypot(ends[:, 0::2] - exact_ends[:, 0::2],
                                      ends[:, 1::2] - exact_ends[:, 1::2])))
         print(f"MuJoCo {mujoco.__version__} at {MUJOCO_DT * 1e3:g} ms against ttmr exact (RK4 at "
@@ -426,12 +426,9 @@ def main() -> None:
     # distance from the 10 ms runs checked here.
     coarse = [ttmr.Scenario.from_toml(scenario("exact", "rk4", COARSE_DT, 1.0 / T_END, tau=t))
               for t in taus]
-    fine_ends = np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
-                          for r in ttmr.run_batch(exact, threads=1)])
-    coarse_ends = np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
-                            for r in ttmr.run_batch(coarse, threads=1)])
+    coarse_ends = end_positions(coarse)
     print(f"ttmr exact RK4 at {COARSE_DT * 1e3:g} ms against {MUJOCO_DT * 1e3:g} ms, q and n at "
-          f"{T_END:g} s: worst {float(np.max(np.abs(coarse_ends - fine_ends))):.1e} m")
+          f"{T_END:g} s: worst {float(np.max(np.abs(coarse_ends - exact_ends))):.1e} m")
 
     def time_it(call) -> callable:
         times: list[float] = []
