@@ -40,7 +40,7 @@ const DATA_MARK: &str = "/*TTMR_REPLAY_DATA*/";
 /// another vehicle) is an error naming the first missing column.
 pub fn page(record: &Record, model: &Model, obstacles: &[Vec<Vector2<f64>>]) -> Result<String> {
     let mut data = data(record, model)?;
-    // Only a map adds the key: pages without one keep their bytes.
+    // Only a map adds the key: the data of a page without one is unchanged.
     if !obstacles.is_empty() {
         let polygons: Vec<Value> = obstacles
             .iter()
