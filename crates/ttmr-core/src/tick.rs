@@ -18,7 +18,7 @@ use crate::control::{Command, Controller, TrackedPoses};
 use crate::error::{Error, Result};
 use crate::integrate::{locate_event, rk4_step_from, Dopri5};
 use crate::kanayama::TrackingError;
-use crate::model::{Dynamics, Model};
+use crate::model::{Dynamics, Evaluation, Model};
 use crate::random::Stream;
 use crate::reference::{Reference, ReferenceSample};
 use crate::scalar::Real;
@@ -131,10 +131,25 @@ pub(crate) fn decide<const U: usize, const N: usize, P: Real, S: Real + From<P>>
     t: f64,
     y: &SVector<S, N>,
 ) -> Decision<U, N, S> {
+    let observed = plant.model.evaluate::<U, N, S>(y, &Vector2::zeros());
+    decide_observed(plant, controller, drive, disturbance, t, y, observed)
+}
+
+/// [`decide`] with the plant already evaluated at `y` (zero input): `observed` is what
+/// `plant.model.evaluate` gives there, bit for bit (a lane of the lane model's evaluation, in
+/// lane runs).
+pub(crate) fn decide_observed<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
+    plant: Plant<'_, P>,
+    controller: &mut Controller<S>,
+    drive: Drive<'_, S>,
+    disturbance: Option<&mut TorqueDisturbance>,
+    t: f64,
+    y: &SVector<S, N>,
+    observed: Evaluation<U, S>,
+) -> Decision<U, N, S> {
     let model = plant.model;
     let layout = model.layout();
     let kinematic = model.dynamics() == Dynamics::Kinematic;
-    let observed = model.evaluate::<U, N, S>(y, &Vector2::zeros());
     let mut velocity = Vector2::repeat(S::from(f64::NAN));
     let mut error = NO_TRACKING;
     // A run samples its reference at every tick (recorded even under a schedule).
@@ -309,23 +324,7 @@ pub(crate) fn advance<const U: usize, const N: usize>(
     let (state, evaluations) = match integrator {
         Integrator::Rk4 => {
             let next = rk4_step_from(&mut rhs, t, y, &decision.derivative, h);
-            let mut evaluations = 4;
-            if let Some(limit) = jackknife_angle {
-                let g0 = max_abs_hitch(y, layout) - limit;
-                let g1 = max_abs_hitch(&next, layout) - limit;
-                if g0 < 0.0 && g1 >= 0.0 {
-                    // The step's cubic Hermite interpolant (values and slopes at both ends,
-                    // third order: ~h⁴ within a step), its root located to 1e-12 s.
-                    let slope = rhs(t + h, &next);
-                    evaluations += 1;
-                    let at =
-                        |s: f64| hermite(y, &decision.derivative, &next, &slope, (s - t) / h, h);
-                    let g = |s: f64| max_abs_hitch(&at(s), layout) - limit;
-                    let t_event = locate_event(g, t, t + h, g0, g1, EVENT_TOLERANCE);
-                    jackknife = Some((t_event, at(t_event)));
-                }
-            }
-            (next, evaluations)
+            return rk4_advanced(model, decision, next, t, h, jackknife_angle);
         }
         Integrator::Dopri5(stepper) => {
             // A new input: restart with the first stage known and the step size the controller
@@ -374,6 +373,50 @@ pub(crate) fn advance<const U: usize, const N: usize>(
             (state, 1 + stepper.stats().fevals - spent)
         }
     };
+    finite(layout, state, jackknife, evaluations, t)
+}
+
+/// The end of an RK4 tick of `h` from `decision.state` at `t` that reached `next`: the
+/// jackknife, if max |Δθ| reaches `jackknife_angle` inside the step, located on the step's
+/// cubic Hermite interpolant; a non-finite `next` is an [`Error::Simulation`]. [`advance`]'s
+/// RK4 branch, and lane runs' per lane.
+pub(crate) fn rk4_advanced<const U: usize, const N: usize>(
+    model: &Model,
+    decision: &Decision<U, N>,
+    next: SVector<f64, N>,
+    t: f64,
+    h: f64,
+    jackknife_angle: Option<f64>,
+) -> Result<Advanced<N>> {
+    let layout = model.layout();
+    let y = &decision.state;
+    let mut evaluations = 4;
+    let mut jackknife = None;
+    if let Some(limit) = jackknife_angle {
+        let g0 = max_abs_hitch(y, layout) - limit;
+        let g1 = max_abs_hitch(&next, layout) - limit;
+        if g0 < 0.0 && g1 >= 0.0 {
+            // The step's cubic Hermite interpolant (values and slopes at both ends, third
+            // order: ~h⁴ within a step), its root located to 1e-12 s.
+            let slope = model.state_derivative(&next, &decision.input);
+            evaluations += 1;
+            let at = |s: f64| hermite(y, &decision.derivative, &next, &slope, (s - t) / h, h);
+            let g = |s: f64| max_abs_hitch(&at(s), layout) - limit;
+            let t_event = locate_event(g, t, t + h, g0, g1, EVENT_TOLERANCE);
+            jackknife = Some((t_event, at(t_event)));
+        }
+    }
+    finite(layout, next, jackknife, evaluations, t)
+}
+
+/// The end of a tick, unless its state is non-finite ([`Error::Simulation`] at `t`).
+fn finite<const N: usize>(
+    layout: &StateLayout,
+    state: SVector<f64, N>,
+    jackknife: Option<(f64, SVector<f64, N>)>,
+    evaluations: u64,
+    t: f64,
+) -> Result<Advanced<N>> {
     if !state.as_slice()[..layout.len()]
         .iter()
         .all(|v| v.is_finite())

@@ -34,9 +34,27 @@ where
     F: FnMut(f64, &SVector<S, N>) -> SVector<S, N>,
 {
     let half = 0.5 * h;
+    let step = [S::from(half), S::from(h), S::from(h / 6.0)];
+    rk4_stages(f, [t + half, t + h], y, k1, step)
+}
+
+/// Stages 2–4 of an RK4 step from k1, the step's constants [h/2, h, h/6] given in the scalar
+/// (lanes take steps of their own length, `crate::simulation` lane runs) and `f` called at the
+/// stage times [t + h/2, t + h]: what [`rk4_step_from`] computes, bit for bit.
+#[inline]
+pub(crate) fn rk4_stages<const N: usize, S: Real, F>(
+    f: &mut F,
+    [t_half, t_full]: [f64; 2],
+    y: &SVector<S, N>,
+    k1: &SVector<S, N>,
+    [half, h, sixth]: [S; 3],
+) -> SVector<S, N>
+where
+    F: FnMut(f64, &SVector<S, N>) -> SVector<S, N>,
+{
     let k1 = *k1;
-    let k2 = f(t + half, &(y + k1 * S::from(half)));
-    let k3 = f(t + half, &(y + k2 * S::from(half)));
-    let k4 = f(t + h, &(y + k3 * S::from(h)));
-    y + (k1 + (k2 + k3) * S::from(2.0) + k4) * S::from(h / 6.0)
+    let k2 = f(t_half, &(y + k1 * half));
+    let k3 = f(t_half, &(y + k2 * half));
+    let k4 = f(t_full, &(y + k3 * h));
+    y + (k1 + (k2 + k3) * S::from(2.0) + k4) * sixth
 }

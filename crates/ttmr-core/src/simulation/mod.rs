@@ -11,33 +11,26 @@ mod events;
 mod metrics;
 mod record;
 mod sensitivity;
+mod state;
 
 use std::ops::ControlFlow;
-use std::time::Instant;
 
-use nalgebra::{SVector, Vector2};
+use nalgebra::Vector2;
 
-use crate::control::{Command, InnerSettings, Limits, Schedule};
-use crate::energy::kinetic_energy;
+use crate::control::{InnerSettings, Limits, Schedule};
 use crate::error::{Error, Result};
-use crate::integrate::{Dopri5, Dopri5Settings};
-use crate::model::{Dynamics, Model};
-use crate::mppi::Planner;
-use crate::random::Stream;
+use crate::model::Model;
 use crate::reference::Reference;
 use crate::resolve::{resolve, Resolved};
-use crate::scenario::{Method, Scenario};
+use crate::scenario::Scenario;
 use crate::state::{with_sizes, SizedCall};
-use crate::tick::{
-    advance, decide, worst_hitch, Drive, Held, Integrator, Plant, TorqueDisturbance,
-};
+use crate::tick::advance;
 
 pub use events::{Event, EventKind};
 pub use metrics::Summary;
 pub use record::{columns, trailer_column, Record};
 
-use metrics::{Ending, Stats};
-use record::Observed;
+use state::RunState;
 
 /// Reads a scenario the way every front end does: parses `text` (read from `source`, used in
 /// error locations as `source:line:column`), names it `default_name` unless it has a name, sets
@@ -212,178 +205,28 @@ impl SizedCall for Run<'_, '_> {
 
     fn call<const U: usize, const N: usize>(self) -> Result<Record> {
         let Run { resolved, progress } = self;
-        let wall = Instant::now();
-        let model = &resolved.plant;
-        let layout = model.layout();
-        let dim = layout.len();
-        let kinematic = model.dynamics() == Dynamics::Kinematic;
-        let (dt, t_end) = (resolved.integrator.dt, resolved.stop.t_end);
-        let jackknife_angle = resolved.stop.jackknife_angle;
-        let plant = Plant {
-            model,
-            controller_model: (model.vehicle() != resolved.controller_model.vehicle())
-                .then_some(&resolved.controller_model),
-        };
-        let last_tick = (t_end / dt).ceil() as u64;
-        // Every `record_every`-th tick, the last one and an event's row.
-        let samples = (last_tick / resolved.record_every).saturating_add(3);
-        let mut record = Record::for_layout(layout, samples.min(1 << 16) as usize);
-        let mut controller = resolved.controller.clone();
-        let mut disturbance = TorqueDisturbance {
-            bias: resolved.torque_noise.bias,
-            sigma: resolved.torque_noise.sigma,
-            noise: Stream::new(resolved.torque_noise.seed),
-        };
-        // Open-loop torques without noise: the input is a function of time, piecewise
-        // constant, so DP5 needs no restart where it does not change.
-        let schedule = match &resolved.controller.command {
-            Command::Torque(schedule) if !kinematic && disturbance.sigma == 0.0 => Some(schedule),
-            _ => None,
-        };
-        let mut integrator = match resolved.integrator.method {
-            Method::Dopri5 => {
-                let stepper = Dopri5::<N>::new(Dopri5Settings {
-                    rtol: resolved.integrator.rtol,
-                    atol: resolved.integrator.atol,
-                    h_max: if schedule.is_some() {
-                        f64::INFINITY
-                    } else {
-                        dt
-                    },
-                    dim,
-                    // A budget per integration (a tick, or a held input's stretch), so
-                    // dynamics too stiff for DP5 fail in a second instead of taking hours.
-                    max_steps: DP5_STEPS_PER_TICK,
-                    ..Default::default()
-                })?;
-                match schedule {
-                    Some(_) => Integrator::Held(Box::new(Held::new(stepper))),
-                    None => Integrator::Dopri5(Box::new(stepper)),
-                }
-            }
-            Method::Rk4 => Integrator::Rk4,
-        };
-        let drive = Drive::Controller(resolved.reference.as_ref());
-        // MPPI plans between ticks, every `step` seconds, from the state at the tick.
-        let mut planner = match (&resolved.planner, &resolved.reference) {
-            (Some(settings), Some(reference)) => {
-                let every = (settings.step / dt).round().max(1.0) as u64;
-                let planner = Planner::new(
-                    resolved.controller_model.clone(),
-                    &resolved.controller,
-                    reference.clone(),
-                    settings.clone(),
-                )?;
-                Some((planner, every))
-            }
-            _ => None,
-        };
-        let mut stats = Stats::new(dt, kinematic, controller.inner.max_torque);
-        let mut y = SVector::<f64, N>::from_fn(|i, _| resolved.initial[i]);
-        let mut t = 0.0;
-        let mut tick: u64 = 0;
-        let mut evaluations: u64 = 0;
-        let mut events = Vec::new();
+        let mut run = RunState::<U, N>::new(resolved)?;
+        let jackknife_angle = run.jackknife_angle();
         loop {
-            let h = (t_end - t).min(dt);
-            let last = h <= dt * 1e-9;
-            if let Some((planner, every)) = planner.as_mut() {
-                if tick % *every == 0 && !last {
-                    let command = planner.plan(t, &y.as_slice()[..dim])?;
-                    controller.command = Command::Planned(command);
-                }
-            }
-            let decision = decide::<U, N, f64, f64>(
-                plant,
-                &mut controller,
-                drive,
-                Some(&mut disturbance),
-                t,
-                &y,
-            );
-            let power = {
-                let robot = &model.vehicle().robot;
-                let half = robot.wheel_separation / 2.0;
-                let (v, w) = (decision.speeds[0], decision.speeds[1]);
-                let torque = decision.torque;
-                (torque[0] * (v - half * w) + torque[1] * (v + half * w)) / robot.wheel_radius
-            };
-            stats.observe(&decision, layout, power, last);
-            if tick % resolved.record_every == 0 || last {
-                record.push(model, t, &decision);
-            }
+            let last = run.begin()?;
+            let decision = run.decide(None);
+            run.decided(&decision, last);
             if last {
                 break;
             }
-            let t_next = if tick + 1 == last_tick { t_end } else { t + h };
-            let t_next = match (&mut integrator, schedule) {
-                (Integrator::Held(held), Some(schedule)) => {
-                    // Ticks at their times on the grid: the held input ends at one of them.
-                    let at = |k: u64| if k >= last_tick { t_end } else { k as f64 * dt };
-                    if held.until.is_nan() || held.until <= t {
-                        held.until = at(next_change(schedule, tick, last_tick, at));
-                    }
-                    at(tick + 1)
-                }
-                _ => t_next,
-            };
+            let t_next = run.next_time();
             let advanced = advance(
-                model,
+                run.plant.model,
                 &decision,
-                &mut integrator,
-                t,
-                (t_next, t_next - t),
+                &mut run.integrator,
+                run.t,
+                (t_next, t_next - run.t),
                 Some(jackknife_angle),
             )?;
-            evaluations += advanced.evaluations;
-            y = advanced.state;
-            tick += 1;
-            t = if t_next >= t_end {
-                t_end
-            } else {
-                tick as f64 * dt
-            };
-            if progress(t).is_break() {
-                return Err(Error::Interrupted { t });
-            }
-            if let Some((t_event, y_event)) = advanced.jackknife {
-                let (trailer, hitch_angle) = worst_hitch(&y_event, layout);
-                events.push(Event {
-                    kind: EventKind::Jackknife {
-                        trailer,
-                        hitch_angle,
-                    },
-                    t: t_event,
-                });
-                y = y_event;
-                t = t_event;
-                let observed = Observed {
-                    state: &y,
-                    robot_position: model
-                        .evaluate::<U, N, f64>(&y, &Vector2::zeros())
-                        .robot_position,
-                    reference: resolved.reference.as_ref().map(|r| r.sample(t)),
-                };
-                stats.max_hitch = stats.max_hitch.max(hitch_angle.abs());
-                record.push_state(model, t, &observed, &decision);
+            if run.advanced(&decision, advanced, t_next, progress)? {
                 break;
             }
         }
-        let final_state = &y.as_slice()[..dim];
-        let ending = Ending {
-            name: &resolved.name,
-            t_end,
-            t_reached: t,
-            ticks: tick,
-            evaluations,
-            final_kinetic_energy: kinetic_energy(model, final_state),
-            events,
-            kinematic,
-            reference: resolved.reference.as_ref(),
-            jackknife_angle,
-        };
-        record.summary = stats.finish(ending, &record, layout.trailers);
-        record.summary.wall_time_s = wall.elapsed().as_secs_f64();
-        Ok(record)
+        Ok(run.finish())
     }
 }
