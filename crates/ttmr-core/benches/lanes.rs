@@ -1,7 +1,9 @@
 //! SIMD lanes against the scalar path (issue 16): one RK4 step of L vehicles of one layout with
 //! their own parameters, as L scalar steps and as one step of `Model<Lanes<L>>` (bit-identical
 //! results, crates/ttmr-core/tests/lanes.rs). Throughput is in vehicle-steps; the ratio of the
-//! two rows is what lanes gain per core. `cargo bench -p ttmr-core --bench lanes`.
+//! two rows is what lanes gain per core. Then whole runs: 16 runs one by one through the scalar
+//! tick against `simulation::run_all` (LANES at a time, bit-identical records,
+//! crates/ttmr-core/tests/lane_runs.rs). `cargo bench -p ttmr-core --bench lanes`.
 
 use std::hint::black_box;
 
@@ -9,7 +11,8 @@ use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, Thro
 use nalgebra::{SVector, Vector2};
 use ttmr_core::integrate::rk4_step;
 use ttmr_core::lanes::{pack, Lanes};
-use ttmr_core::{Dynamics, Layout, Model, Swivel, Vehicle};
+use ttmr_core::simulation::{load, run_all};
+use ttmr_core::{Dynamics, Layout, Model, Simulation, Swivel, Vehicle};
 
 /// L models of `layout`, masses and the caster trail moved lane by lane by a few per cent.
 fn models<const L: usize>(layout: Layout, dynamics: Dynamics) -> [Model; L] {
@@ -113,5 +116,53 @@ fn rk4(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, rk4);
+/// The comparison harness's scenario (tools/compare/run.py): the paper model with fixed
+/// casters from rest under constant torques `tau`, RK4 at 1 ms for 4 s, recorded at 100 Hz.
+fn harness(tau: f64) -> String {
+    format!(
+        "name = \"harness\"\n[vehicle]\npreset = \"paper-fixed-casters\"\n[model]\n\
+         dynamics = \"paper\"\nswivel_disturbance = true\n[integrator]\nmethod = \"rk4\"\n\
+         dt = 0.001\n[control]\ntype = \"torque-schedule\"\n\
+         segments = [{{ until = 4.0, tau = [{tau}, 0.6] }}]\n[stop]\nt_end = 4.0\n\
+         [output]\nrate_hz = 100.0\n"
+    )
+}
+
+fn runs(c: &mut Criterion) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios");
+    let loader = |p: &str| std::fs::read_to_string(format!("{dir}/{p}"));
+    let sharp = loader("paper-sharp-turns.toml")
+        .expect("bundled scenario")
+        .replace("t_end = 60.0", "t_end = 4.0");
+    let batches: [(&str, Vec<String>); 2] = [
+        (
+            "harness-open-loop",
+            (0..16).map(|i| harness(0.5 + 0.01 * i as f64)).collect(),
+        ),
+        ("paper-sharp-turns-4s", vec![sharp; 16]),
+    ];
+    let mut group = c.benchmark_group("lanes-run");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(16 * 4000));
+    for (name, texts) in &batches {
+        let simulations: Vec<Simulation> = texts
+            .iter()
+            .map(|t| load(t, name, name, &loader).expect("scenario").1)
+            .collect();
+        let refs: Vec<&Simulation> = simulations.iter().collect();
+        group.bench_function(format!("{name}/16-one-by-one"), |b| {
+            b.iter(|| {
+                for s in &simulations {
+                    s.run().expect("run");
+                }
+            })
+        });
+        group.bench_function(format!("{name}/16-run_all"), |b| {
+            b.iter(|| run_all(&refs, &mut |_| std::ops::ControlFlow::Continue(())))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, rk4, runs);
 criterion_main!(benches);

@@ -84,7 +84,7 @@ impl From<bool> for Swivel {
 pub const COULOMB_SMOOTHING_SPEED: f64 = 1e-3;
 
 /// Most casters over the whole chain.
-const MAX_CASTERS: usize = 4 * MAX_TRAILERS;
+pub(crate) const MAX_CASTERS: usize = 4 * MAX_TRAILERS;
 
 /// Per-caster constants, precomputed once (in the model's scalar P).
 #[derive(Debug, Clone, Copy)]

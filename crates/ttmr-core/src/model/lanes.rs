@@ -3,9 +3,71 @@
 
 use std::cell::{Cell, RefCell};
 
-use super::{Model, ParameterName, Swivel};
+use nalgebra::{SMatrix, SVector};
+
+use super::{DynamicTerms, Evaluation, Model, ParameterName, Swivel, MAX_CASTERS};
 use crate::error::{Error, Result};
-use crate::lanes::Lanes;
+use crate::lanes::{lane, Lanes};
+use crate::state::StateLayout;
+use crate::vehicle::MAX_TRAILERS;
+
+impl Model {
+    /// Whether this model and `other` can share a lane model ([`Model::lanes`]): the same
+    /// layout (trailers and their wheel arrangements), dynamics variant and swivel switch, and
+    /// mass in the same bodies (the builder's one branch on a value). Their parameters are free.
+    pub fn shares_lanes_with(&self, other: &Model) -> bool {
+        let arrangement =
+            |m: &Model| -> Vec<_> { m.vehicle.trailers.iter().map(|t| t.layout).collect() };
+        let massive = |m: &Model| -> Vec<bool> {
+            std::iter::once(&m.robot_body)
+                .chain(&m.trailer_bodies)
+                .map(|body| body.mass > 0.0)
+                .collect()
+        };
+        self.layout == other.layout
+            && arrangement(self) == arrangement(other)
+            && self.dynamics == other.dynamics
+            && self.swivel_disturbance == other.swivel_disturbance
+            && massive(self) == massive(other)
+    }
+}
+
+impl<const U: usize, const L: usize> Evaluation<U, Lanes<L>> {
+    /// Lane `i` of every quantity: the evaluation of lane i's vehicle at lane i's state, bit
+    /// for bit (the yaw rates and swivel rates of the `layout`'s trailers and casters; the
+    /// unused entries zero, as the model leaves them).
+    pub(crate) fn lane(&self, i: usize, layout: &StateLayout) -> Evaluation<U> {
+        let matrix = |m: &SMatrix<Lanes<L>, U, U>| m.map(|v| v.0[i]);
+        let vector = |v: &SVector<Lanes<L>, U>| lane(v, i);
+        let terms = &self.terms;
+        let mut yaw_rates = [0.0; MAX_TRAILERS];
+        for (out, v) in yaw_rates
+            .iter_mut()
+            .zip(&self.yaw_rates)
+            .take(layout.trailers)
+        {
+            *out = v.0[i];
+        }
+        let mut psi_dot = [0.0; MAX_CASTERS];
+        for (out, v) in psi_dot.iter_mut().zip(&self.psi_dot).take(layout.casters) {
+            *out = v.0[i];
+        }
+        Evaluation {
+            speeds: vector(&self.speeds),
+            robot_position: lane(&self.robot_position, i),
+            trailer_velocity: lane(&self.trailer_velocity, i),
+            yaw_rates,
+            psi_dot,
+            terms: DynamicTerms {
+                mass: matrix(&terms.mass),
+                bias: vector(&terms.bias),
+                swivel_mass: matrix(&terms.swivel_mass),
+                swivel_bias: vector(&terms.swivel_bias),
+                friction: vector(&terms.friction),
+            },
+        }
+    }
+}
 
 impl<const L: usize> Model<Lanes<L>> {
     /// The L models as one model in lanes: lane i of every constant is `models[i]`'s, so lane i
@@ -17,18 +79,12 @@ impl<const L: usize> Model<Lanes<L>> {
         let Some(first) = models.first() else {
             return Err(Error::invalid("lanes", 0, "at least one lane"));
         };
-        let arrangement =
-            |m: &Model| -> Vec<_> { m.vehicle.trailers.iter().map(|t| t.layout).collect() };
         for (i, model) in models.iter().enumerate() {
-            if model.layout != first.layout
-                || arrangement(model) != arrangement(first)
-                || model.dynamics != first.dynamics
-                || model.swivel_disturbance != first.swivel_disturbance
-            {
+            if !model.shares_lanes_with(first) {
                 return Err(Error::invalid(
                     "lanes",
                     format!("lane {i}"),
-                    "the layout, dynamics and swivel switch of lane 0",
+                    "the layout, dynamics, swivel switch and massive bodies of lane 0",
                 ));
             }
         }
@@ -60,24 +116,12 @@ impl<const L: usize> Model<Lanes<L>> {
             ));
         }
         let next = Cell::new(0);
-        let model = Model::build(first.vehicle.clone(), first.dynamics, swivel, &|_, _| {
+        // The builder's one branch on a value (a body's centre of mass only where it has mass)
+        // is taken on lane 0: every lane takes it the same way (`shares_lanes_with`).
+        Model::build(first.vehicle.clone(), first.dynamics, swivel, &|_, _| {
             let k = next.get();
             next.set(k + 1);
             Lanes(std::array::from_fn(|i| lifted[i][k].1))
-        })?;
-        // The builder's one branch on a value (a body's centre of mass only where it has mass)
-        // was taken on lane 0: every lane must take it the same way.
-        let bodies = std::iter::once(&model.robot_body).chain(&model.trailer_bodies);
-        for body in bodies {
-            let massive = body.mass.0.map(|m| m > 0.0);
-            if massive.iter().any(|&m| m != massive[0]) {
-                return Err(Error::invalid(
-                    "lanes",
-                    "the vehicles",
-                    "bodies massive in every lane or in none",
-                ));
-            }
-        }
-        Ok(model)
+        })
     }
 }

@@ -8,6 +8,7 @@
 //! located on the integrator's dense output (RK4: the step's cubic Hermite interpolant).
 
 mod events;
+mod lanes;
 mod metrics;
 mod record;
 mod sensitivity;
@@ -27,6 +28,7 @@ use crate::state::{with_sizes, SizedCall};
 use crate::tick::advance;
 
 pub use events::{Event, EventKind};
+pub use lanes::{run_all, LANES};
 pub use metrics::Summary;
 pub use record::{columns, trailer_column, Record};
 

@@ -1,7 +1,8 @@
 //! One run between its ticks ([`RunState`]): everything the tick loop carries from one control
 //! tick to the next, and what it does around the tick's two stages
 //! ([`crate::tick::decide`], [`crate::tick::advance`]), which
-//! [`super::Simulation::run_with_progress`] drives.
+//! [`super::Simulation::run_with_progress`] drives, and each lane of a lane run
+//! ([`super::run_all`]).
 
 use std::ops::ControlFlow;
 use std::time::Instant;

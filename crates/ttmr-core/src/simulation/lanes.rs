@@ -1,0 +1,255 @@
+//! Lane runs (issue 16): simulations that share a layout, dynamics variant and swivel switch
+//! and step by RK4 go [`LANES`] at a time through one lane model
+//! ([`Model::lanes`](crate::model::Model::lanes)), each in its own lane with its own
+//! parameters, state, controller, input and step. Per tick the lane model evaluates every
+//! lane's plant at once (the observation and first RK4 stage), each lane's controller decides
+//! on its own (control laws are scalar), and the other three RK4 stages run in lanes again.
+//! Every lane operation is its lane's f64 operation, so each run's record is what it gives
+//! alone, bit for bit (its wall time aside). A lane whose run ends (t_end, a jackknife, an
+//! error) takes the next run at once; the others do not wait.
+//!
+//! Not used by `run_batch` or sweeps: measured against the same runs one by one
+//! (docs/performance.md), the packing and unpacking around the scalar controllers cost what
+//! SSE2 lanes save (0.85–0.9×), and AVX2 builds gain 1.05–1.2×.
+
+use std::ops::ControlFlow;
+
+use nalgebra::{SVector, Vector2};
+
+use crate::error::{Error, Result};
+use crate::integrate::rk4::rk4_stages;
+use crate::lanes::{lane, pack, Lanes};
+use crate::model::{Dynamics, Model};
+use crate::scenario::Method;
+use crate::state::{with_sizes, SizedCall};
+use crate::tick::{rk4_advanced, Decision};
+
+use super::state::RunState;
+use super::{Record, Simulation};
+
+/// Vehicles a lane run advances together.
+pub const LANES: usize = 4;
+
+/// Runs `simulations` on this thread; result i is what `simulations[i].run_with_progress`
+/// gives, bit for bit except the wall time. Those that can share lanes with others (RK4,
+/// dynamic, no MPPI planner, the same layout, variant and swivel switch) run [`LANES`] at a
+/// time; the rest one by one. `progress(t)` is called after every tick of every run and with
+/// 0 before each run starts; a `Break` stops the run it came from with
+/// [`Error::Interrupted`] (a front end's cancel flag stays set, so every run after it stops
+/// too).
+pub fn run_all(
+    simulations: &[&Simulation],
+    progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
+) -> Vec<Result<Record>> {
+    let mut results: Vec<Option<Result<Record>>> = simulations.iter().map(|_| None).collect();
+    // Groups of runs that share a lane model, by their first run's model.
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for (i, simulation) in simulations.iter().enumerate() {
+        if !lane_ready(simulation) {
+            continue;
+        }
+        let model = simulation.model();
+        match groups
+            .iter_mut()
+            .find(|g| simulations[g[0]].model().shares_lanes_with(model))
+        {
+            Some(group) => group.push(i),
+            None => groups.push(vec![i]),
+        }
+    }
+    for group in groups.iter().filter(|g| g.len() > 1) {
+        let members: Vec<&Simulation> = group.iter().map(|&i| simulations[i]).collect();
+        let layout = members[0].model().layout();
+        let outcomes = with_sizes(
+            layout,
+            LaneRun {
+                simulations: &members,
+                progress: &mut *progress,
+            },
+        );
+        for (&i, outcome) in group.iter().zip(outcomes) {
+            results[i] = Some(outcome);
+        }
+    }
+    for (i, result) in results.iter_mut().enumerate() {
+        if result.is_none() {
+            *result = Some(if progress(0.0).is_break() {
+                Err(Error::Interrupted { t: 0.0 })
+            } else {
+                simulations[i].run_with_progress(progress)
+            });
+        }
+    }
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or(Err(Error::Interrupted { t: 0.0 })))
+        .collect()
+}
+
+/// Whether a simulation can run in a lane: RK4 (every lane takes the same stages), dynamic
+/// (a kinematic tick sets the speeds before its first stage) and without a planner.
+fn lane_ready(simulation: &Simulation) -> bool {
+    let resolved = simulation.resolved();
+    resolved.integrator.method == Method::Rk4
+        && resolved.plant.dynamics() != Dynamics::Kinematic
+        && resolved.planner.is_none()
+}
+
+/// The lane run of simulations that share a lane model, at the sizes of their layout.
+struct LaneRun<'s, 'p> {
+    simulations: &'p [&'s Simulation],
+    progress: &'p mut dyn FnMut(f64) -> ControlFlow<()>,
+}
+
+/// A lane's run, and the tick it is in.
+struct Slot<'s, const U: usize, const N: usize> {
+    /// The run's index in the group.
+    index: usize,
+    run: RunState<'s, U, N>,
+    /// The tick's decision and the time it integrates to.
+    decision: Option<(Decision<U, N>, f64)>,
+}
+
+impl SizedCall for LaneRun<'_, '_> {
+    type Output = Vec<Result<Record>>;
+
+    fn call<const U: usize, const N: usize>(self) -> Vec<Result<Record>> {
+        let LaneRun {
+            simulations,
+            progress,
+        } = self;
+        let mut results: Vec<Option<Result<Record>>> = simulations.iter().map(|_| None).collect();
+        let mut queue = 0..simulations.len();
+        let mut slots: [Option<Slot<'_, U, N>>; LANES] = std::array::from_fn(|_| None);
+        // Each lane's model, state, first stage, input and step (an idle lane keeps its
+        // last: lanes do not mix, so whatever it computes touches no other lane).
+        let mut models: [&Model; LANES] = [simulations[0].model(); LANES];
+        let mut lane_model = None;
+        let mut states = [SVector::<f64, N>::zeros(); LANES];
+        let mut first_stages = [SVector::<f64, N>::zeros(); LANES];
+        let mut inputs = [Vector2::<f64>::zeros(); LANES];
+        let mut steps = [0.0; LANES];
+        loop {
+            // Idle lanes take the next runs.
+            let mut changed = false;
+            for (k, slot) in slots.iter_mut().enumerate() {
+                while slot.is_none() {
+                    let Some(index) = queue.next() else { break };
+                    if progress(0.0).is_break() {
+                        results[index] = Some(Err(Error::Interrupted { t: 0.0 }));
+                        continue;
+                    }
+                    match RunState::new(simulations[index].resolved()) {
+                        Ok(run) => {
+                            states[k] = run.y;
+                            models[k] = simulations[index].model();
+                            *slot = Some(Slot {
+                                index,
+                                run,
+                                decision: None,
+                            });
+                            changed = true;
+                        }
+                        Err(e) => results[index] = Some(Err(e)),
+                    }
+                }
+            }
+            if slots.iter().all(Option::is_none) {
+                break;
+            }
+            if changed {
+                lane_model = match Model::<Lanes<LANES>>::lanes(&models) {
+                    Ok(model) => Some(model),
+                    Err(e) => {
+                        // Not reached for runs that `shares_lanes_with` grouped.
+                        for slot in slots.iter_mut().filter_map(Option::take) {
+                            results[slot.index] = Some(Err(Error::simulation(
+                                slot.run.t,
+                                format!("no lane model: {e}"),
+                            )));
+                        }
+                        None
+                    }
+                };
+            }
+            let Some(lane_model) = lane_model.as_ref() else {
+                continue;
+            };
+            // Stage one: every lane's plant observed at once, then each lane decides.
+            let packed = pack(&states);
+            let observed = lane_model.evaluate::<U, N, Lanes<LANES>>(&packed, &Vector2::zeros());
+            let layout = lane_model.layout();
+            for (k, slot) in slots.iter_mut().enumerate() {
+                let Some(s) = slot.as_mut() else { continue };
+                let last = match s.run.begin() {
+                    Ok(last) => last,
+                    Err(e) => {
+                        results[s.index] = Some(Err(e));
+                        *slot = None;
+                        continue;
+                    }
+                };
+                let decision = s.run.decide(Some(observed.lane(k, layout)));
+                s.run.decided(&decision, last);
+                if last {
+                    if let Some(s) = slot.take() {
+                        results[s.index] = Some(Ok(s.run.finish()));
+                    }
+                    continue;
+                }
+                let t_next = s.run.next_time();
+                steps[k] = t_next - s.run.t;
+                // decision.state is the state observed (dynamic plants: `lane_ready`).
+                first_stages[k] = decision.derivative;
+                inputs[k] = decision.input;
+                s.decision = Some((decision, t_next));
+            }
+            if slots.iter().all(Option::is_none) {
+                continue;
+            }
+            // Stages two to four in lanes, each lane with its own step.
+            let input = pack(&inputs);
+            let step = [
+                Lanes(steps.map(|h| 0.5 * h)),
+                Lanes(steps),
+                Lanes(steps.map(|h| h / 6.0)),
+            ];
+            let mut rhs =
+                |_: f64, s: &SVector<Lanes<LANES>, N>| lane_model.state_derivative(s, &input);
+            let next = rk4_stages(&mut rhs, [0.0; 2], &packed, &pack(&first_stages), step);
+            for (k, slot) in slots.iter_mut().enumerate() {
+                let Some(s) = slot.as_mut() else { continue };
+                let Some((decision, t_next)) = s.decision.take() else {
+                    continue;
+                };
+                let run = &mut s.run;
+                let jackknife_angle = Some(run.jackknife_angle());
+                let outcome = rk4_advanced(
+                    run.plant.model,
+                    &decision,
+                    lane(&next, k),
+                    run.t,
+                    steps[k],
+                    jackknife_angle,
+                )
+                .and_then(|advanced| run.advanced(&decision, advanced, t_next, progress));
+                match outcome {
+                    Ok(false) => states[k] = run.y,
+                    Ok(true) => {
+                        if let Some(s) = slot.take() {
+                            results[s.index] = Some(Ok(s.run.finish()));
+                        }
+                    }
+                    Err(e) => {
+                        results[s.index] = Some(Err(e));
+                        *slot = None;
+                    }
+                }
+            }
+        }
+        results
+            .into_iter()
+            .map(|r| r.unwrap_or(Err(Error::Interrupted { t: 0.0 })))
+            .collect()
+    }
+}
