@@ -276,6 +276,14 @@ class Stepper:
         self, commands: list[dict[str, Any]], horizon: float, state: _Floats | None = None
     ) -> tuple[_FloatArray, _FloatArray]:
         """(t, states) of a rollout of ``[{"until": T, "tau"|"v": [a, b]}, …]``."""
+    def rollouts(
+        self,
+        torque: Any | None = None,
+        velocity: Any | None = None,
+        state: _Floats | None = None,
+        threads: int | None = None,
+    ) -> tuple[_FloatArray, _FloatArray]:
+        """(t (K+1,), states (B, K+1, n)) of B candidates, inputs (B, K, 2) held a step each."""
     def sensitivities(
         self,
         keys: list[str],

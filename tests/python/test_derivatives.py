@@ -183,6 +183,63 @@ def test_stepper_steps_rollouts_and_step_jacobians():
         stepper.rollout([{"until": 1.0, "tau": [1.0, 1.0], "v": [1.0, 0.0]}], 1.0)
 
 
+def test_stepper_rollouts_equal_stepping_every_candidate():
+    scenario = ttmr.Scenario.from_toml(TORQUE_RUN)
+    stepper = ttmr.Stepper(scenario)
+    start = stepper.state
+    k = np.arange(40)
+    torques = np.stack([np.stack([2.0 + 0.5 * np.sin(0.2 * k + b), 2.5 + 0 * k], axis=1)
+                        for b in range(5)])
+    torques[3, 10:] = [1e300, -1e300]  # blows up: NaN from its failure on, the rest go on
+    t, states = stepper.rollouts(torque=torques, threads=1)
+    assert t.shape == (41,) and states.shape == (5, 41, len(start))
+    np.testing.assert_array_equal(t, np.arange(41) * stepper.dt)
+    for b in range(5):
+        s = ttmr.Stepper(scenario)
+        np.testing.assert_array_equal(states[b, 0], start)
+        for j in range(40):
+            try:
+                s.step(torque=torques[b, j])
+            except ttmr.SimulationError:
+                assert b == 3 and j >= 10
+                assert np.isnan(states[b, j + 1:]).all()
+                break
+            np.testing.assert_array_equal(states[b, j + 1], s.state, err_msg=f"{b} {j}")
+        else:
+            assert b != 3
+    np.testing.assert_array_equal(stepper.state, start)  # the stepper is not changed
+    _, again = stepper.rollouts(torque=torques, threads=2)
+    np.testing.assert_array_equal(again, states)
+    # Velocity commands from another state, as a list.
+    y = start.copy()
+    y[stepper.state_names.index("v_q")] = 0.3
+    commands = [[[0.4, 0.1]] * 3, [[0.2, -0.3]] * 3]
+    _, moved = stepper.rollouts(velocity=commands, state=y)
+    s = ttmr.Stepper(scenario)
+    s.set_state(y)
+    for j in range(3):
+        s.step(velocity=[0.2, -0.3])
+    np.testing.assert_array_equal(moved[1, -1], s.state)
+    with pytest.raises(TypeError, match="exactly one"):
+        stepper.rollouts(torque=torques, velocity=torques)
+    with pytest.raises(TypeError, match="exactly one"):
+        stepper.rollouts()
+    with pytest.raises(ValueError, match=r"shape \(candidates, steps, 2\)"):
+        stepper.rollouts(torque=torques[0])
+    with pytest.raises(ValueError, match=r"shape \(candidates, steps, 2\)"):
+        stepper.rollouts(torque=np.zeros((2, 0, 2)))
+    with pytest.raises(TypeError, match="float array"):
+        stepper.rollouts(torque=[["a", "b"]])
+    bad = torques.copy()
+    bad[1, 2, 0] = np.nan
+    with pytest.raises(ValueError, match=r"inputs\[42\].*finite"):
+        stepper.rollouts(torque=bad)
+    with pytest.raises(ValueError, match="threads must be at least 1"):
+        stepper.rollouts(torque=torques, threads=0)
+    with pytest.raises(ValueError, match="state"):
+        stepper.rollouts(torque=torques, state=start[:3])
+
+
 def test_sensitivity_matches_finite_differences_of_whole_runs():
     scenario = ttmr.Scenario.from_toml(TORQUE_RUN)
     keys = ["vehicle.trailer.body_mass", "vehicle.trailer.caster.trail", "initial.theta_q"]

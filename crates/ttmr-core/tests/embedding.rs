@@ -721,3 +721,138 @@ fn tracking_rollout_equals_the_ticks_of_a_scenario_run() {
         );
     }
 }
+
+/// Batch rollouts (issue 16): every candidate equals stepping its inputs one by one, bit for bit,
+/// on any number of threads; a candidate that blows up is reported and NaN past its failure
+/// while the others go on; a set cancel flag interrupts; bad inputs are refused with their index.
+#[test]
+fn batch_rollouts_equal_stepping_each_candidate() {
+    use std::sync::atomic::AtomicBool;
+    let stepper = stepper(
+        Layout::FourCasters,
+        Dynamics::Exact,
+        InnerLoop::ComputedTorque,
+    );
+    let dt = stepper.settings().dt;
+    let initial = stepper
+        .state_from_pose([0.5, 1.0, -0.4], &[0.3], [0.4, 0.0])
+        .unwrap();
+    let (candidates, steps) = (7, 60);
+    let blown = 4;
+    let inputs: Vec<Input> = (0..candidates * steps)
+        .map(|i| {
+            let (c, k) = ((i / steps) as f64, (i % steps) as f64);
+            if i / steps == blown && i % steps >= 20 {
+                Input::Torque([1e300, -1e300])
+            } else if i / steps == 2 {
+                Input::Torque([1.0 + 0.1 * (0.3 * k).sin(), 1.5])
+            } else {
+                Input::Velocity([
+                    0.5 * (0.1 * c + 0.05 * k).sin(),
+                    0.8 * (0.7 * c - 0.1 * k).cos(),
+                ])
+            }
+        })
+        .collect();
+    let never = AtomicBool::new(false);
+    let mut states = Vec::new();
+    let failed = stepper
+        .rollouts(&initial, &inputs, steps, &never, &mut states)
+        .unwrap();
+    assert_eq!(failed, vec![blown]);
+    let n = initial.len();
+    assert_eq!(states.len(), candidates * (steps + 1) * n);
+    for c in 0..candidates {
+        let rows = &states[c * (steps + 1) * n..(c + 1) * (steps + 1) * n];
+        let mut by_hand = stepper.clone();
+        by_hand.set_state(&initial).unwrap();
+        assert_eq!(
+            bits(&rows[..n]),
+            bits(&initial),
+            "candidate {c}: initial state"
+        );
+        let mut failed_at = None;
+        for k in 0..steps {
+            if by_hand.step(dt, inputs[c * steps + k]).is_err() {
+                failed_at = Some(k);
+                break;
+            }
+            assert_eq!(
+                bits(by_hand.state()),
+                bits(&rows[(k + 1) * n..(k + 2) * n]),
+                "candidate {c}: step {k}"
+            );
+        }
+        if c == blown {
+            let k = failed_at.expect("the blown candidate fails when stepped too");
+            assert!(k >= 20, "it fails after its torques jump, at step {k}");
+            assert!(rows[(k + 1) * n..].iter().all(|v| v.is_nan()));
+        } else {
+            assert_eq!(failed_at, None, "candidate {c}");
+        }
+    }
+    // The same bits on other thread counts.
+    #[cfg(feature = "parallel")]
+    for threads in [1, 3] {
+        let mut again = Vec::new();
+        let pool = ttmr_core::sweep::thread_pool(Some(threads)).unwrap();
+        let failed = pool
+            .install(|| stepper.rollouts(&initial, &inputs, steps, &never, &mut again))
+            .unwrap();
+        assert_eq!(failed, vec![blown]);
+        assert_eq!(bits(&again), bits(&states), "{threads} threads");
+    }
+    // A set cancel flag stops the call.
+    let cancelled = AtomicBool::new(true);
+    assert!(matches!(
+        stepper.rollouts(&initial, &inputs, steps, &cancelled, &mut states),
+        Err(Error::Interrupted { .. })
+    ));
+    // Bad inputs, by index.
+    let refused = |inputs: &[Input], steps: usize| {
+        stepper
+            .rollouts(&initial, inputs, steps, &never, &mut Vec::new())
+            .unwrap_err()
+            .to_string()
+    };
+    assert!(refused(&inputs, 0).contains("inputs"));
+    assert!(refused(&inputs[..steps + 1], steps).contains("of 60 steps"));
+    assert!(refused(&[], 1).contains("inputs"));
+    let mut bad = inputs.clone();
+    bad[65] = Input::Velocity([f64::NAN, 0.0]);
+    let message = refused(&bad, steps);
+    assert!(
+        message.contains("inputs[65]") && message.contains("finite"),
+        "{message}"
+    );
+    let kinematic = self::stepper(Layout::FixedCasters, Dynamics::Kinematic, InnerLoop::Ideal);
+    let start = kinematic
+        .state_from_pose([0.0, 0.0, 0.0], &[0.0], [0.0, 0.0])
+        .unwrap();
+    let message = kinematic
+        .rollouts(
+            &start,
+            &[Input::Torque([1.0, 1.0])],
+            1,
+            &never,
+            &mut Vec::new(),
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("inputs[0]") && message.contains("velocity"),
+        "{message}"
+    );
+    assert!(
+        kinematic
+            .rollouts(
+                &initial,
+                &[Input::Velocity([0.1, 0.0])],
+                1,
+                &never,
+                &mut Vec::new()
+            )
+            .is_err(),
+        "a state of another layout's length"
+    );
+}

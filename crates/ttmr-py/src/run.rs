@@ -74,18 +74,7 @@ pub fn run_batch<'py>(
         };
         inputs.push(scenario.get().inner.clone());
     }
-    let pool = match threads {
-        None => None,
-        Some(n) if n >= 1 => Some(
-            ttmr_core::sweep::thread_pool(Some(n as usize))
-                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
-        ),
-        Some(n) => {
-            return Err(PyValueError::new_err(format!(
-                "threads must be at least 1, got {n}"
-            )))
-        }
-    };
+    let pool = thread_pool(threads)?;
     let outcomes: Vec<Result<PyRecord, Failure>> = interruptible(py, |cancel| {
         let all = || inputs.par_iter().map(|s| simulate(s, cancel)).collect();
         match &pool {
@@ -104,4 +93,18 @@ pub fn run_batch<'py>(
         }
     }
     Ok(results)
+}
+
+/// The pool of a call's `threads` argument: `None` for rayon's global pool (one thread per
+/// core), else a pool of that many threads; fewer than one is a ValueError.
+pub(crate) fn thread_pool(threads: Option<i64>) -> PyResult<Option<rayon::ThreadPool>> {
+    match threads {
+        None => Ok(None),
+        Some(n) if n >= 1 => ttmr_core::sweep::thread_pool(Some(n as usize))
+            .map(Some)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string())),
+        Some(n) => Err(PyValueError::new_err(format!(
+            "threads must be at least 1, got {n}"
+        ))),
+    }
 }

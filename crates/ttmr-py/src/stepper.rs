@@ -1,7 +1,7 @@
 //! `ttmr.Stepper` (ttmr-core's `Stepper`: steps, rollouts and their exact derivatives, NumPy in
 //! and out) and `ttmr.sensitivity` (trajectory sensitivities of a scenario run).
 
-use numpy::PyArray1;
+use numpy::{PyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -10,6 +10,8 @@ use ttmr_core::Simulation;
 
 use crate::convert::{array, floats, matrix, type_name, vector};
 use crate::error::{core, guarded};
+use crate::interrupt::interruptible;
+use crate::run::thread_pool;
 use crate::scenario::PyScenario;
 
 /// One vehicle advanced by fixed RK4 steps (the scenario's `integrator.dt`, inner loop and
@@ -45,6 +47,37 @@ fn one_input(
             "give exactly one of torque=[tau_left, tau_right] (N·m) and velocity=[v_q, omega_q] \
              (m/s, rad/s)",
         )),
+    }
+}
+
+/// The inputs of `Stepper.rollouts`: a float array (candidates, steps, 2), flattened, and its
+/// first two dimensions (each at least 1).
+fn candidate_inputs(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, [usize; 2])> {
+    let shape_error = |got: String| {
+        PyValueError::new_err(format!(
+            "the inputs must be an array of shape (candidates, steps, 2), got {got}"
+        ))
+    };
+    let array = py
+        .import("numpy")?
+        .call_method1("ascontiguousarray", (value, "float64"))
+        .map_err(|e| {
+            PyTypeError::new_err(format!(
+                "the inputs must be a float array (candidates, steps, 2): {e}"
+            ))
+        })?;
+    let array: PyReadonlyArrayDyn<'_, f64> = array
+        .extract()
+        .map_err(|_| PyTypeError::new_err("the inputs must be a float array"))?;
+    match *array.shape() {
+        [candidates, steps, 2] if candidates >= 1 && steps >= 1 => {
+            let values = array
+                .as_slice()
+                .map_err(|e| PyTypeError::new_err(e.to_string()))?
+                .to_vec();
+            Ok((values, [candidates, steps]))
+        }
+        ref other => Err(shape_error(format!("shape {other:?}"))),
     }
 }
 
@@ -227,6 +260,63 @@ impl PyStepper {
         Ok((
             vector(py, trajectory.times()),
             array(py, states, &shape)?.into_any(),
+        ))
+    }
+
+    /// Rolls out many candidate input sequences at once, as a sampling planner (MPPI, CEM)
+    /// does every cycle: `torque` or `velocity` is an array (B, K, 2), candidate b holding
+    /// `[b, k]` over step k of `dt`, all from `state` (default: the current state). Runs on
+    /// `threads` threads (default: one per core) with the GIL released; Ctrl-C interrupts;
+    /// the stepper is not changed. Returns (t (K+1,), states (B, K+1, n)), each candidate
+    /// bit-identical to `step` applied input by input; a candidate whose state turns
+    /// non-finite is NaN from there on.
+    #[pyo3(signature = (torque=None, velocity=None, state=None, threads=None))]
+    fn rollouts<'py>(
+        &self,
+        py: Python<'py>,
+        torque: Option<&Bound<'py, PyAny>>,
+        velocity: Option<&Bound<'py, PyAny>>,
+        state: Option<&Bound<'py, PyAny>>,
+        threads: Option<i64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
+        let (values, kind): (_, fn([f64; 2]) -> Input) =
+            match (torque, velocity) {
+                (Some(t), None) => (t, Input::Torque),
+                (None, Some(v)) => (v, Input::Velocity),
+                _ => return Err(PyTypeError::new_err(
+                    "give exactly one of torque= and velocity=, an array (candidates, steps, 2) \
+                     of [tau_left, tau_right] (N·m) or [v_q, omega_q] (m/s, rad/s)",
+                )),
+            };
+        let (values, [candidates, steps]) = candidate_inputs(py, values)?;
+        let inputs: Vec<Input> = values.chunks(2).map(|v| kind([v[0], v[1]])).collect();
+        let initial = match state {
+            Some(s) => floats(s, "state")?,
+            None => self.stepper.state().to_vec(),
+        };
+        let pool = thread_pool(threads)?;
+        let stepper = &self.stepper;
+        let states = interruptible(py, |cancel| {
+            guarded(|| {
+                let all = || {
+                    let mut states = Vec::new();
+                    stepper
+                        .rollouts(&initial, &inputs, steps, cancel, &mut states)
+                        .map(|_| states)
+                };
+                match &pool {
+                    Some(pool) => pool.install(all),
+                    None => all(),
+                }
+            })
+        })?
+        .map_err(|f| f.into_py_err(py))?;
+        let dt = stepper.settings().dt;
+        let times: Vec<f64> = (0..=steps).map(|k| k as f64 * dt).collect();
+        let n = initial.len();
+        Ok((
+            vector(py, &times),
+            array(py, states, &[candidates, steps + 1, n])?.into_any(),
         ))
     }
 

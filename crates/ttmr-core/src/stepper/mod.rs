@@ -13,6 +13,7 @@
 //! same inputs on every call and thread (no randomness, no data-dependent parallelism). See
 //! docs/embedding.md.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use nalgebra::SVector;
@@ -266,6 +267,59 @@ impl Stepper {
         self.roll(state, Source::Commands(commands), steps, trajectory)
     }
 
+    /// Rolls out many candidate input sequences of `steps` steps each from one `initial_state`
+    /// (what a sampling planner does every cycle): candidate c holds `inputs[c·steps + k]` over
+    /// step k. Writes every candidate's initial state and its state after every step into
+    /// `states`, cleared and resized to candidates × (steps + 1) × n (candidate after candidate,
+    /// layout order), and returns the candidates that failed: a candidate whose state turns
+    /// non-finite keeps its states up to the failure and NaN after it.
+    ///
+    /// With the `parallel` feature the candidates run on the current rayon pool. Each candidate
+    /// starts from a copy of the stepper's inner-loop memory, as [`Stepper::rollout`] does, and
+    /// is bit-identical to [`Stepper::step`] applied input by input from `initial_state`, on any
+    /// number of threads. `cancel` is read before each candidate: once it is set the call
+    /// returns [`Error::Interrupted`].
+    pub fn rollouts(
+        &self,
+        initial_state: &[f64],
+        inputs: &[Input],
+        steps: usize,
+        cancel: &AtomicBool,
+        states: &mut Vec<f64>,
+    ) -> Result<Vec<usize>> {
+        let state = full_state(&self.model, initial_state)?;
+        if steps == 0 || inputs.is_empty() || inputs.len() % steps != 0 {
+            return Err(Error::invalid(
+                "inputs",
+                format!("{} inputs of {steps} steps", inputs.len()),
+                "steps ≥ 1 inputs per candidate, at least one candidate",
+            ));
+        }
+        for (i, input) in inputs.iter().enumerate() {
+            if let Some(rule) = input_problem(&self.model, input) {
+                return Err(Error::invalid(
+                    format!("inputs[{i}]"),
+                    format!("{input:?}"),
+                    rule,
+                ));
+            }
+        }
+        let dim = self.model.layout().len();
+        states.clear();
+        states.resize(inputs.len() / steps * (steps + 1) * dim, f64::NAN);
+        with_sizes(
+            self.model.layout(),
+            Candidates {
+                stepper: self,
+                state,
+                inputs,
+                steps,
+                cancel,
+                states,
+            },
+        )
+    }
+
     /// Rolls out closed-loop tracking of `reference` from `initial_state` for `horizon` seconds:
     /// Kanayama with `gains` on the `track`ed body, saturated by the limits and through the inner
     /// loop of the settings, exactly the ticks of a scenario run with `control.type =
@@ -405,6 +459,8 @@ impl Stepper {
 pub(crate) enum Source<'a> {
     /// A piecewise-constant command sequence (checked).
     Commands(&'a [Segment]),
+    /// One input per step: step k holds `inputs[k]`.
+    Steps(&'a [Input]),
     /// Kanayama tracking of a reference.
     Tracking {
         reference: &'a Reference,
@@ -472,6 +528,80 @@ impl SizedCall for Roll<'_> {
         roll::<U, N, f64, f64>(model, &mut controller, source, steps, dt, y, |t, y| {
             trajectory.push_slice(t, &y.as_slice()[..dim])
         })
+    }
+}
+
+/// Batch rollouts at the layout's sizes ([`Stepper::rollouts`]).
+struct Candidates<'a> {
+    stepper: &'a Stepper,
+    state: State,
+    inputs: &'a [Input],
+    steps: usize,
+    cancel: &'a AtomicBool,
+    states: &'a mut [f64],
+}
+
+impl SizedCall for Candidates<'_> {
+    type Output = Result<Vec<usize>>;
+
+    fn call<const U: usize, const N: usize>(self) -> Result<Vec<usize>> {
+        let Candidates {
+            stepper,
+            state,
+            inputs,
+            steps,
+            cancel,
+            states,
+        } = self;
+        let dim = stepper.model.layout().len();
+        let y = SVector::<f64, N>::from_fn(|i, _| state[i]);
+        // Candidate c into its rows: Ok(true) if it failed.
+        let one = |(inputs, rows): (&[Input], &mut [f64])| -> Result<bool> {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Interrupted { t: 0.0 });
+            }
+            rows[..dim].copy_from_slice(&y.as_slice()[..dim]);
+            let mut controller = stepper.controller.clone();
+            let mut k = 0;
+            let rolled = roll::<U, N, f64, f64>(
+                &stepper.model,
+                &mut controller,
+                Source::Steps(inputs),
+                steps,
+                stepper.dt,
+                y,
+                |_, y| {
+                    k += 1;
+                    rows[k * dim..(k + 1) * dim].copy_from_slice(&y.as_slice()[..dim]);
+                },
+            );
+            match rolled {
+                Ok(()) => Ok(false),
+                Err(Error::Simulation { .. }) => Ok(true),
+                Err(e) => Err(e),
+            }
+        };
+        let rows = (steps + 1) * dim;
+        #[cfg(feature = "parallel")]
+        let failed: Vec<bool> = {
+            use rayon::prelude::*;
+            inputs
+                .par_chunks(steps)
+                .zip(states.par_chunks_mut(rows))
+                .map(one)
+                .collect::<Result<_>>()?
+        };
+        #[cfg(not(feature = "parallel"))]
+        let failed: Vec<bool> = inputs
+            .chunks(steps)
+            .zip(states.chunks_mut(rows))
+            .map(one)
+            .collect::<Result<_>>()?;
+        Ok(failed
+            .iter()
+            .enumerate()
+            .filter_map(|(c, &f)| f.then_some(c))
+            .collect())
     }
 }
 
@@ -567,6 +697,7 @@ fn roll<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
                 let after_last = commands[commands.len() - 1].input.zero_like();
                 Drive::input(commands.get(segment).map_or(after_last, |s| s.input))
             }
+            Source::Steps(inputs) => Drive::input(inputs[k]),
             Source::Tracking { reference, .. } => Drive::Controller(Some(reference)),
             Source::Own(reference) => Drive::Controller(reference),
         };
