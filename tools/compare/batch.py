@@ -3,11 +3,17 @@
 
     pip install -r tools/compare/requirements-batch.txt      # numpy, scipy, numba
     pip install target/wheels/ttmr-*.whl                      # the wheel of this checkout
-    python3 tools/compare/batch.py [--vehicles 1000] [--repeats 5]
+    python3 tools/compare/batch.py [--shape runs|mppi] [--vehicles N] [--repeats 5]
 
 The batch (issue 16, "the scalar path must win too"): N vehicles, the ``paper-fixed-casters``
 preset with the ``paper`` dynamics (swivel disturbance on), each from rest under its own constant
-wheel torques τ = [2.0, 2.2] · (1 + 0.2 (u − ½)), u uniform (seed 0), RK4 at 1 ms for 4 s.
+wheel torques τ = [2.0, 2.2] · (1 + 0.2 (u − ½)), u uniform (seed 0). Two shapes:
+
+- ``--shape runs`` (the default): 1,000 vehicles, RK4 at 1 ms for 4 s, recorded at 100 Hz;
+- ``--shape mppi``: what one MPPI cycle rolls out, 1,024 vehicles × 100 RK4 steps of 20 ms
+  (a 2 s horizon), every step's state kept (a planner's cost reads each one); MuJoCo and ttmr's
+  exact model at the same 20 ms, and ttmr's ``Stepper.rollouts`` (one stepper, the batch's
+  torques as an array (1024, 100, 2)), on one and two threads.
 
 Rows, all on one core unless said:
 
@@ -40,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 import os
 import statistics
 import sys
@@ -60,13 +67,34 @@ try:
 except ImportError as error:  # pragma: no cover - reported, not hidden
     sys.exit(f"numba is not installed ({error}): pip install -r tools/compare/requirements-batch.txt")
 
-DT = 1e-3  # s: RK4 step and control tick
-STEPS = int(round(T_END / DT))
-EVERY = 10  # steps per recorded sample (100 Hz)
 BASE_TAU = (2.0, 2.2)  # N·m
 AGREEMENT = 1e-6
-MUJOCO_DT = 0.01  # s: the harness's MuJoCo step (run.py: the largest within 5 mm)
-COARSE_DT = 0.1  # s: ttmr's largest timed step in run.py
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A batch's shape: vehicles, RK4 step and length, recording, and the coarser steps of the
+    MuJoCo comparison."""
+
+    vehicles: int
+    dt: float  # s: RK4 step and control tick
+    t_end: float  # s
+    every: int  # steps per recorded sample
+    mujoco_dt: float  # s: MuJoCo's step, and ttmr's exact model at the same step
+    coarse_dt: float | None  # s: ttmr's exact model at a larger step still (None: no row)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.t_end / self.dt))
+
+
+SHAPES = {
+    # The harness's runs (run.py): MuJoCo at 10 ms, the largest step within 5 mm, and ttmr's
+    # largest timed step, 100 ms.
+    "runs": Shape(1000, 1e-3, T_END, 10, 0.01, 0.1),
+    # One MPPI cycle of issue 16's size: 1,024 samples x 2 s at 20 ms, every state kept.
+    "mppi": Shape(1024, 0.02, 2.0, 1, 0.02, None),
+}
 
 # The model's constants, computed once as scipy_model does (globals: numba compiles them in).
 _MODEL = scipy_model.PaperModel(BASE_TAU)
@@ -241,9 +269,10 @@ def batch_prange(y0, parameters, dt, steps, every, out):
         _vehicle(y0, parameters[i], dt, steps, every, out[i])
 
 
-def jax_batch():
+def jax_batch(dt: float, steps: int, every: int):
     """``jit(vmap(...))`` of one vehicle by RK4 in ``jax.numpy`` (float64), parameters at run
-    time, the state every ``EVERY`` steps; ``None`` when JAX is not installed."""
+    time, ``steps`` steps of ``dt``, the state every ``every`` steps; ``None`` when JAX is not
+    installed."""
     # One core, like the other single-thread rows (XLA would spread the vmap over all cores).
     os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
                                        "intra_op_parallelism_threads=1")
@@ -288,27 +317,27 @@ def jax_batch():
 
     def rk4(y, p):
         k1 = rhs(y, p)
-        k2 = rhs(y + 0.5 * DT * k1, p)
-        k3 = rhs(y + 0.5 * DT * k2, p)
-        k4 = rhs(y + DT * k3, p)
-        return y + DT / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        k2 = rhs(y + 0.5 * dt * k1, p)
+        k3 = rhs(y + 0.5 * dt * k2, p)
+        k4 = rhs(y + dt * k3, p)
+        return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
     def vehicle(y0, p):
         def sample(y, _):
-            y = jax.lax.fori_loop(0, EVERY, lambda _, z: rk4(z, p), y)
+            y = jax.lax.fori_loop(0, every, lambda _, z: rk4(z, p), y)
             return y, y
 
-        _, ys = jax.lax.scan(sample, y0, None, length=STEPS // EVERY)
+        _, ys = jax.lax.scan(sample, y0, None, length=steps // every)
         return jnp.concatenate([y0[None, :], ys])
 
     run = jax.jit(jax.vmap(vehicle, in_axes=(None, 0)))
     return jax, lambda y0, parameters: run(y0, parameters).block_until_ready()
 
 
-def mujoco_batch(taus: list[tuple[float, float]]):
-    """``mujoco.rollout`` of the whole batch at the harness's step (one thread): MuJoCo and a
-    callable that runs it and returns the end positions [x_q, y_q, x_n, y_n] of every vehicle;
-    ``None`` when MuJoCo is not installed."""
+def mujoco_batch(taus: list[tuple[float, float]], dt: float, t_end: float):
+    """``mujoco.rollout`` of the whole batch for ``t_end`` s at the step ``dt`` (one thread):
+    MuJoCo and a callable that runs it and returns the end positions [x_q, y_q, x_n, y_n] of
+    every vehicle; ``None`` when MuJoCo is not installed."""
     try:
         import mujoco  # noqa: PLC0415
         from mujoco import rollout  # noqa: PLC0415
@@ -318,9 +347,9 @@ def mujoco_batch(taus: list[tuple[float, float]]):
         return None
     from dataclasses import replace  # noqa: PLC0415
 
-    vehicle = mujoco_model.MujocoVehicle(replace(mujoco_model.Physics(), timestep=MUJOCO_DT))
+    vehicle = mujoco_model.MujocoVehicle(replace(mujoco_model.Physics(), timestep=dt))
     m, d = vehicle.model, vehicle.data
-    steps = vehicle.steps(T_END)
+    steps = vehicle.steps(t_end)
     control = np.repeat(np.asarray(taus, dtype=float)[:, None, :], steps, axis=1)
     initial = np.tile(vehicle.initial, (len(taus), 1))
     size = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -344,36 +373,42 @@ STATE_COLUMNS = ("x_n", "y_n", "theta_n", "theta_q", "psi_1", "psi_2", "v_q", "o
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--vehicles", type=int, default=1000)
+    parser.add_argument("--shape", choices=sorted(SHAPES), default="runs",
+                        help="runs: 1,000 x 4 s at 1 ms; mppi: 1,024 x 100 steps of 20 ms")
+    parser.add_argument("--vehicles", type=int, help="default: the shape's")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
+    shape = SHAPES[args.shape]
+    dt, t_end, every, steps_per_run = shape.dt, shape.t_end, shape.every, shape.steps
     try:
         import ttmr
     except ImportError as error:
         sys.exit(f"the ttmr package is not importable ({error}): install the wheel first")
 
-    n = args.vehicles
+    n = args.vehicles or shape.vehicles
     rng = np.random.default_rng(0)
     scale = 1.0 + 0.2 * (rng.random(n) - 0.5)
     taus = [(BASE_TAU[0] * float(f), BASE_TAU[1] * float(f)) for f in scale]
     parameters = np.array([parameter_vector(t) for t in taus])
     forces, moments = parameters[:, 14].copy(), parameters[:, 15].copy()
     y0 = scipy_model.initial_state()
-    samples = STEPS // EVERY + 1
+    samples = steps_per_run // every + 1
+    rate_hz = 1.0 / (every * dt)
     # The harness's scenario (run.py), each vehicle under its own torques.
-    recorded = [ttmr.Scenario.from_toml(scenario("paper", "rk4", DT, 100.0, tau=t))
+    recorded = [ttmr.Scenario.from_toml(scenario("paper", "rk4", dt, rate_hz, tau=t, t_end=t_end))
                 for t in taus]
-    end_only = [ttmr.Scenario.from_toml(scenario("paper", "rk4", DT, 1.0 / T_END, tau=t))
+    end_only = [ttmr.Scenario.from_toml(scenario("paper", "rk4", dt, 1.0 / t_end, tau=t,
+                                                 t_end=t_end))
                 for t in taus]
 
     # Agreement first (and the JIT compilation, not timed).
     out_compiled = np.empty((n, samples, 8))
     out_runtime = np.empty((n, samples, 8))
     out_prange = np.empty((n, samples, 8))
-    batch_compiled(y0, forces, moments, DT, STEPS, EVERY, out_compiled)
-    batch_runtime(y0, parameters, DT, STEPS, EVERY, out_runtime)
+    batch_compiled(y0, forces, moments, dt, steps_per_run, every, out_compiled)
+    batch_runtime(y0, parameters, dt, steps_per_run, every, out_runtime)
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-    batch_prange(y0, parameters, DT, STEPS, EVERY, out_prange)
+    batch_prange(y0, parameters, dt, steps_per_run, every, out_prange)
     # ttmr's 100 Hz samples of every vehicle, (n, samples, 8): what every row must agree with.
     ttmr_samples = np.array([np.column_stack([np.asarray(result[c]) for c in STATE_COLUMNS])
                              for result in ttmr.run_batch(recorded, threads=1)])
@@ -381,12 +416,26 @@ def main() -> None:
         sys.exit(f"ttmr recorded {ttmr_samples.shape}, expected {(n, samples, 8)}")
     worst = max(float(np.max(np.abs(out - ttmr_samples)))
                 for out in (out_compiled, out_runtime, out_prange))
-    print(f"agreement, {n} vehicles x {samples} samples x 8 states: worst {worst:.2e} "
+    print(f"agreement, {n} vehicles x {samples} samples x 8 states ({rate_hz:g} Hz): worst {worst:.2e} "
           f"(required <= {AGREEMENT:g}): {'AGREE' if worst <= AGREEMENT else 'DISAGREE'}")
     if not worst <= AGREEMENT:
         sys.exit(1)
 
-    jax_run = jax_batch()
+    # Batch rollouts (the MPPI shape, every state kept): one Stepper of the harness's scenario,
+    # each vehicle's torques held over every step of exactly dt (a run's step is the difference
+    # of its tick times, equal to dt only to rounding).
+    rollout_torques = None
+    if every == 1:
+        stepper = ttmr.Stepper(recorded[0])
+        rollout_torques = np.repeat(np.asarray(taus)[:, None, :], steps_per_run, axis=1)
+        _, rolled = stepper.rollouts(torque=rollout_torques, threads=1)
+        worst_rolled = float(np.max(np.abs(rolled - ttmr_samples)))
+        print(f"agreement, ttmr Stepper.rollouts against ttmr run_batch: worst {worst_rolled:.2e} "
+              f"(required <= {AGREEMENT:g}): {'AGREE' if worst_rolled <= AGREEMENT else 'DISAGREE'}")
+        if not worst_rolled <= AGREEMENT:
+            sys.exit(1)
+
+    jax_run = jax_batch(dt, steps_per_run, every)
     if jax_run is None:
         print("JAX not installed: its row is skipped (pip install -r "
               "tools/compare/requirements-jacobians.txt)")
@@ -404,8 +453,10 @@ def main() -> None:
         return np.array([[np.asarray(r[c])[-1] for c in ("x_q", "y_q", "x_n", "y_n")]
                          for r in ttmr.run_batch(scenarios, threads=1)])
 
-    mujoco_run = mujoco_batch(taus)
-    exact = [ttmr.Scenario.from_toml(scenario("exact", "rk4", MUJOCO_DT, 1.0 / T_END, tau=t))
+    mujoco_dt, coarse_dt = shape.mujoco_dt, shape.coarse_dt
+    mujoco_run = mujoco_batch(taus, mujoco_dt, t_end)
+    exact = [ttmr.Scenario.from_toml(scenario("exact", "rk4", mujoco_dt, 1.0 / t_end, tau=t,
+                                              t_end=t_end))
              for t in taus]
     exact_ends = end_positions(exact)
     if mujoco_run is None:
@@ -416,19 +467,22 @@ def main() -> None:
         ends = mujoco_call()
         miss = float(np.max(np.hypot(ends[:, 0::2] - exact_ends[:, 0::2],
                                      ends[:, 1::2] - exact_ends[:, 1::2])))
-        print(f"MuJoCo {mujoco.__version__} at {MUJOCO_DT * 1e3:g} ms against ttmr exact (RK4 at "
-              f"{MUJOCO_DT * 1e3:g} ms), q and n at {T_END:g} s: worst {miss * 1e3:.2f} mm "
+        print(f"MuJoCo {mujoco.__version__} at {mujoco_dt * 1e3:g} ms against ttmr exact (RK4 at "
+              f"{mujoco_dt * 1e3:g} ms), q and n at {t_end:g} s: worst {miss * 1e3:.2f} mm "
               f"(required <= {MUJOCO_LIMIT * 1e3:g} mm): "
               f"{'WITHIN' if miss <= MUJOCO_LIMIT else 'OUTSIDE'}")
         if not miss <= MUJOCO_LIMIT:
             sys.exit(1)
     # ttmr's exact model at the largest step the harness times (run.py: 1.5e-7 m there), its
     # distance from the 10 ms runs checked here.
-    coarse = [ttmr.Scenario.from_toml(scenario("exact", "rk4", COARSE_DT, 1.0 / T_END, tau=t))
-              for t in taus]
-    coarse_ends = end_positions(coarse)
-    print(f"ttmr exact RK4 at {COARSE_DT * 1e3:g} ms against {MUJOCO_DT * 1e3:g} ms, q and n at "
-          f"{T_END:g} s: worst {float(np.max(np.abs(coarse_ends - exact_ends))):.1e} m")
+    coarse = []
+    if coarse_dt is not None:
+        coarse = [ttmr.Scenario.from_toml(scenario("exact", "rk4", coarse_dt, 1.0 / t_end, tau=t,
+                                                   t_end=t_end))
+                  for t in taus]
+        coarse_ends = end_positions(coarse)
+        print(f"ttmr exact RK4 at {coarse_dt * 1e3:g} ms against {mujoco_dt * 1e3:g} ms, q and n "
+              f"at {t_end:g} s: worst {float(np.max(np.abs(coarse_ends - exact_ends))):.1e} m")
 
     def time_it(call) -> callable:
         times: list[float] = []
@@ -441,33 +495,40 @@ def main() -> None:
         once.times = times
         return once
 
+    record_row = f"ttmr run_batch, 1 thread, {rate_hz:g} Hz record"
     rows = {
-        "ttmr run_batch, 1 thread, 100 Hz record": time_it(
+        record_row: time_it(
             lambda: ttmr.run_batch(recorded, threads=1)),
         "ttmr run_batch, 1 thread, end only": time_it(
             lambda: ttmr.run_batch(end_only, threads=1)),
         "numba @njit, constants compiled in": time_it(
-            lambda: batch_compiled(y0, forces, moments, DT, STEPS, EVERY, out_compiled)),
+            lambda: batch_compiled(y0, forces, moments, dt, steps_per_run, every, out_compiled)),
         "numba @njit, parameters at run time": time_it(
-            lambda: batch_runtime(y0, parameters, DT, STEPS, EVERY, out_runtime)),
-        "ttmr run_batch, 2 threads, 100 Hz record": time_it(
+            lambda: batch_runtime(y0, parameters, dt, steps_per_run, every, out_runtime)),
+        f"ttmr run_batch, 2 threads, {rate_hz:g} Hz record": time_it(
             lambda: ttmr.run_batch(recorded, threads=2)),
         "numba prange, 2 threads": time_it(
-            lambda: batch_prange(y0, parameters, DT, STEPS, EVERY, out_prange)),
+            lambda: batch_prange(y0, parameters, dt, steps_per_run, every, out_prange)),
     }
-    step_of = dict.fromkeys(rows, DT)
+    if rollout_torques is not None:
+        for threads in (1, 2):
+            rows[f"ttmr Stepper.rollouts, {threads} thread{'s' * (threads > 1)}"] = time_it(
+                lambda threads=threads: stepper.rollouts(torque=rollout_torques, threads=threads))
+    step_of = dict.fromkeys(rows, dt)
     if jax_run is not None:
         rows["JAX jit(vmap), one intra-op thread"] = time_it(lambda: jax_call(y0, parameters))
-        step_of["JAX jit(vmap), one intra-op thread"] = DT
-    rows["ttmr run_batch exact, RK4 10 ms, 1 thread"] = time_it(
-        lambda: ttmr.run_batch(exact, threads=1))
-    step_of["ttmr run_batch exact, RK4 10 ms, 1 thread"] = MUJOCO_DT
-    rows["ttmr run_batch exact, RK4 100 ms, 1 thread"] = time_it(
-        lambda: ttmr.run_batch(coarse, threads=1))
-    step_of["ttmr run_batch exact, RK4 100 ms, 1 thread"] = COARSE_DT
+        step_of["JAX jit(vmap), one intra-op thread"] = dt
+    exact_row = f"ttmr run_batch exact, RK4 {mujoco_dt * 1e3:g} ms, 1 thread"
+    rows[exact_row] = time_it(lambda: ttmr.run_batch(exact, threads=1))
+    step_of[exact_row] = mujoco_dt
+    if coarse:
+        coarse_row = f"ttmr run_batch exact, RK4 {coarse_dt * 1e3:g} ms, 1 thread"
+        rows[coarse_row] = time_it(lambda: ttmr.run_batch(coarse, threads=1))
+        step_of[coarse_row] = coarse_dt
     if mujoco_run is not None:
-        rows["MuJoCo rollout 10 ms, 1 thread"] = time_it(mujoco_call)
-        step_of["MuJoCo rollout 10 ms, 1 thread"] = MUJOCO_DT
+        mujoco_row = f"MuJoCo rollout {mujoco_dt * 1e3:g} ms, 1 thread"
+        rows[mujoco_row] = time_it(mujoco_call)
+        step_of[mujoco_row] = mujoco_dt
     for _ in range(args.repeats):
         for once in rows.values():
             once()
@@ -479,18 +540,19 @@ def main() -> None:
             break
     print(f"machine: {cpu}, {os.cpu_count()} logical cores; numba {numba.__version__}, "
           f"NumPy {np.__version__}, ttmr {getattr(ttmr, '__version__', '?')}")
-    print(f"batch: {n} vehicles x {STEPS} RK4 steps of {DT * 1e3:g} ms; best and median of "
+    print(f"batch ({args.shape}): {n} vehicles x {steps_per_run} RK4 steps of {dt * 1e3:g} ms; "
+          f"best and median of "
           f"{args.repeats} rounds, ns per vehicle-step")
-    reference = min(rows["ttmr run_batch, 1 thread, 100 Hz record"].times)
-    print("(rows marked * take 10 or 100 ms steps: their ns are per their own step; compare them "
+    reference = min(rows[record_row].times)
+    print("(rows marked * take other steps: their ns are per their own step; compare them "
           "per simulated vehicle-second, the last column)")
     print(f"{'row':<46} {'best':>8} {'median':>8} {'/ ttmr 1 thread':>16} {'us/vehicle-s':>13}")
     for label, once in rows.items():
         best, median = min(once.times), statistics.median(once.times)
-        steps = n * int(round(T_END / step_of[label]))
-        mark = " *" if step_of[label] != DT else ""
+        steps = n * int(round(t_end / step_of[label]))
+        mark = " *" if step_of[label] != dt else ""
         print(f"{label + mark:<46} {best / steps * 1e9:8.1f} {median / steps * 1e9:8.1f} "
-              f"{best / reference:16.2f} {best / (n * T_END) * 1e6:13.2f}")
+              f"{best / reference:16.2f} {best / (n * t_end) * 1e6:13.2f}")
 
 
 if __name__ == "__main__":

@@ -107,9 +107,10 @@ def find_ttmr(explicit: str | None) -> Path:
 
 
 def scenario(dynamics: str, method: str, dt: float, rate_hz: float,
-             tol: tuple[float, float] = TOL, tau: tuple[float, float] = TAU) -> str:
+             tol: tuple[float, float] = TOL, tau: tuple[float, float] = TAU,
+             t_end: float = T_END) -> str:
     """The comparison scenario as ttmr TOML (defaults: robot at the origin, casters aligned),
-    under the wheel torques ``tau``."""
+    under the wheel torques ``tau`` for ``t_end`` s."""
     tolerances = f"rtol = {tol[0]!r}\natol = {tol[1]!r}\n" if method == "dopri5" else ""
     return f"""name = "compare-{dynamics}-{method}"
 [vehicle]
@@ -122,9 +123,9 @@ method = "{method}"
 dt = {dt!r}
 {tolerances}[control]
 type = "torque-schedule"
-segments = [{{ until = {T_END!r}, tau = [{tau[0]!r}, {tau[1]!r}] }}]
+segments = [{{ until = {t_end!r}, tau = [{tau[0]!r}, {tau[1]!r}] }}]
 [stop]
-t_end = {T_END!r}
+t_end = {t_end!r}
 [output]
 rate_hz = {rate_hz!r}
 """
