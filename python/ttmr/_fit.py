@@ -33,7 +33,8 @@ DEFAULT_NOISE: dict[str, float] = {
 position, 0.5° on its heading and on the hitch angle (signal units: m, rad)."""
 
 LogLike = Union[str, "os.PathLike[str]", Mapping[str, Any], Any]
-"""A log: a path to a CSV file, a dict of arrays, a pandas DataFrame or a ``ttmr.Result``."""
+"""A log: a path to a CSV or Parquet file, a dict of arrays, a pandas DataFrame or a
+``ttmr.Result``."""
 
 
 class FitResult:
@@ -226,6 +227,38 @@ def _read_csv(path: str | os.PathLike[str]) -> tuple[str, list[str], list[list[f
     return source, names, columns, rows
 
 
+def _read_parquet(path: str | os.PathLike[str]) -> tuple[str, list[str], list[list[float]]]:
+    """A Parquet log as columns, the way the CLI reads one: every column by name (a null is
+    NaN), the columns pandas adds for a DataFrame's index left out. Needs pyarrow."""
+    source = os.fspath(path)
+    try:
+        import pyarrow.parquet as pq  # noqa: PLC0415
+    except ImportError:
+        raise ScenarioError(
+            f"{source}: reading a Parquet log needs pyarrow (pip install pyarrow), or pass the "
+            "log as a DataFrame"
+        ) from None
+    try:
+        table = pq.read_table(source)
+    except (OSError, ValueError, NotImplementedError) as error:  # pyarrow's ArrowInvalid, …
+        raise ScenarioError(f"{source}: cannot be read: {error}") from None
+    names: list[str] = []
+    data: list[list[float]] = []
+    for name in table.column_names:
+        if name.startswith("__index_level_"):
+            continue
+        column = table.column(name)
+        try:
+            values = column.to_numpy(zero_copy_only=False).astype(np.float64)
+        except (TypeError, ValueError):
+            raise ScenarioError(
+                f"{source}: column {name} ({column.type}) is not a column of numbers"
+            ) from None
+        names.append(name)
+        data.append(values.tolist())
+    return source, names, data
+
+
 def _columns(log: Any, source: str) -> tuple[list[str], list[list[float]]]:
     """The named columns of a dict of arrays, a DataFrame or a ``ttmr.Result``."""
     if isinstance(log, Mapping):
@@ -291,8 +324,9 @@ def fit(
     ``scenario``: a ``Scenario`` or a path to one; its vehicle is the initial guess, its model
     variant, integrator step and inner loop are used.
     ``logs``: one log or a list of them, each a path to a CSV file (a header line naming ``t``
-    and columns of trajectory.csv; an empty cell is not logged, ``#`` lines are skipped), a
-    dict of arrays, a pandas DataFrame or a ``ttmr.Result``. The inputs are ``tau_1, tau_2``
+    and columns of trajectory.csv; an empty cell is not logged, ``#`` lines are skipped) or to
+    a Parquet file (``.parquet``, read with pyarrow; a null is not logged), a dict of arrays, a
+    pandas DataFrame or a ``ttmr.Result``. The inputs are ``tau_1, tau_2``
     (N·m) or ``wheel_speed_1, wheel_speed_2`` (rad/s), held from sample to sample.
     ``keys``: the parameters to fit, by scenario key (``"vehicle.trailer.body_mass"``, see
     ``Model.parameter_keys``).
@@ -322,7 +356,9 @@ def fit(
     columns: list[tuple[str, list[str], list[list[float]]]] = []
     csv_rows: dict[str, list[int]] = {}
     for i, log in enumerate(log_list):
-        if isinstance(log, (str, os.PathLike)):
+        if isinstance(log, (str, os.PathLike)) and os.fspath(log).lower().endswith(".parquet"):
+            source, names, data = _read_parquet(log)
+        elif isinstance(log, (str, os.PathLike)):
             source, names, data, rows = _read_csv(log)
             csv_rows[source] = rows
         else:

@@ -4,6 +4,7 @@ and the residual plot (crates/ttmr-core/tests/fit.rs is the same setup in Rust).
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -180,19 +181,90 @@ def test_a_cli_trajectory_csv_is_a_log(
         assert result.estimates[key] == pytest.approx(true, rel=1e-3), key
 
 
-def test_a_cli_trajectory_parquet_read_by_pandas_is_a_log(
+def fit_cli(tmp_path: Path, guess: ttmr.Scenario, log: Path) -> tuple[int, str, dict]:
+    """`ttmr fit` of the five keys to `log` from `guess`: (exit code, stderr, fit.json)."""
+    (tmp_path / "guess.toml").write_text(guess.to_toml())
+    parameters = "".join(f'[[parameters]]\nkey = "{key}"\nlower = 0.0\n\n' for key in KEYS)
+    fit_file = tmp_path / f"fit-{log.stem}.toml"
+    noise = "".join(f"{name} = {sigma!r}\n" for name, sigma in NOISE.items())
+    fit_file.write_text(f'base = "guess.toml"\nlogs = ["{log}"]\n\n{parameters}[noise]\n{noise}')
+    out = tmp_path / f"fit-{log.stem}"
+    done = subprocess.run(
+        [cli_binary(), "fit", fit_file, "--out", out], capture_output=True, text=True
+    )
+    report = json.loads((out / "fit.json").read_text()) if done.returncode == 0 else {}
+    return done.returncode, done.stderr, report
+
+
+def test_a_parquet_log_is_read_by_path_from_python_and_the_cli(
     truth: ttmr.Scenario, guess: ttmr.Scenario, tmp_path: Path
 ) -> None:
-    # docs/fit.md: ttmr reads CSV log files; a Parquet log goes in as a DataFrame.
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
     out = run_cli(truth, tmp_path, "--parquet")
     log = pd.read_parquet(out / "trajectory.parquet")
     assert list(log.columns) == list(pd.read_csv(out / "trajectory.csv").columns)
-    result = ttmr.fit(guess, log, KEYS, BOUNDS)
-    assert result.converged, result.warnings
+    # The path and the DataFrame give the same fit, bit for bit, and it recovers the truth.
+    by_path = ttmr.fit(guess, out / "trajectory.parquet", KEYS, BOUNDS)
+    by_frame = ttmr.fit(guess, log, KEYS, BOUNDS)
+    assert by_path.converged, by_path.warnings
+    assert by_path.estimates == by_frame.estimates
     for key, true in TRUE_VALUES.items():
-        assert result.estimates[key] == pytest.approx(true, rel=1e-3), key
+        assert by_path.estimates[key] == pytest.approx(true, rel=1e-3), key
+    # The CLI reads ttmr's Parquet (uncompressed) and pandas' (Snappy, with an index column)
+    # as it reads the CSV of the same run: the same estimates, bit for bit.
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    pandas_file = tmp_path / "pandas-log.parquet"
+    log.set_axis(np.arange(len(log)) * 3, axis=0).to_parquet(pandas_file)
+    assert pq.read_metadata(pandas_file).row_group(0).column(0).compression == "SNAPPY"
+    assert "__index_level_0__" in pq.read_schema(pandas_file).names  # a non-range index
+    reports = {}
+    for name in ("trajectory.csv", "trajectory.parquet"):
+        code, err, reports[name] = fit_cli(tmp_path, guess, out / name)
+        assert code == 0, err
+    code, err, reports["pandas"] = fit_cli(tmp_path, guess, pandas_file)
+    assert code == 0, err
+    for name in ("trajectory.parquet", "pandas"):
+        assert reports[name]["estimates"] == reports["trajectory.csv"]["estimates"], name
+        assert reports[name]["standard_errors"] == reports["trajectory.csv"]["standard_errors"]
+    assert reports["trajectory.csv"]["estimates"]["vehicle.trailer.body_mass"] == pytest.approx(
+        120.0, rel=1e-3
+    )
+
+
+def test_a_bad_parquet_log_is_an_error_that_says_why(
+    guess: ttmr.Scenario, tmp_path: Path
+) -> None:
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    if cli_binary() is None or not cli_binary().is_file():
+        pytest.skip("the ttmr CLI is not built")
+    not_parquet = tmp_path / "text.parquet"
+    not_parquet.write_text("t,x_q\n0,1\n")
+    code, err, _ = fit_cli(tmp_path, guess, not_parquet)
+    assert code == 2, err
+    assert "logs[0]" in err and "not a Parquet file" in err, err
+    with pytest.raises(ttmr.ScenarioError, match="text.parquet: cannot be read"):
+        ttmr.fit(guess, not_parquet, KEYS)
+    words = tmp_path / "words.parquet"
+    pd.DataFrame({"t": [0.0, 0.1], "x_q": ["a", "b"]}).to_parquet(words)
+    code, err, _ = fit_cli(tmp_path, guess, words)
+    assert code == 2, err
+    assert "column x_q" in err and "is not a number" in err, err
+    with pytest.raises(ttmr.ScenarioError, match="column x_q .* is not a column of numbers"):
+        ttmr.fit(guess, words, KEYS)
+    # The CLI reads uncompressed and Snappy columns, and names any other codec.
+    zstd = tmp_path / "zstd.parquet"
+    pd.DataFrame({"t": [0.0, 0.1], "x_q": [0.0, 0.0]}).to_parquet(zstd, compression="zstd")
+    code, err, _ = fit_cli(tmp_path, guess, zstd)
+    assert code == 2, err
+    assert "compressed with ZSTD" in err and "Snappy" in err, err
+    # Checked as any log: without t it says so.
+    no_t = tmp_path / "no-t.parquet"
+    pd.DataFrame({"x_q": [0.0, 0.1]}).to_parquet(no_t)
+    code, err, _ = fit_cli(tmp_path, guess, no_t)
+    assert code == 2 and "no t column" in err, err
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::json;
-use ttmr_core::fit::{Fit, FitReport};
+use ttmr_core::fit::{Fit, FitReport, LogColumns};
 use ttmr_core::scenario::FigureFormat;
 use ttmr_replay::palette::{self, ROBOT, SECOND, TRAILER};
 
@@ -26,13 +26,35 @@ const RESIDUALS_STEM: &str = "residuals";
 
 const COLORS: [&str; 4] = [ROBOT, TRAILER, SECOND, palette::TRAILERS[2]];
 
+/// The columns of a log written as Parquet (a `.parquet` path in `logs`).
+#[cfg(feature = "parquet")]
+fn parquet_log(path: &Path) -> Result<LogColumns, String> {
+    crate::tables::read_log(path)
+}
+
+/// Without the `parquet` feature a Parquet log is an error, not read as CSV.
+#[cfg(not(feature = "parquet"))]
+fn parquet_log(_path: &Path) -> Result<LogColumns, String> {
+    Err(
+        "this ttmr was built without Parquet (cargo feature `parquet` of ttmr-cli); \
+         write the log as CSV or rebuild with the feature"
+            .into(),
+    )
+}
+
 /// Runs `ttmr fit` and returns the text to print.
 pub fn fit(path: &Path, out: Option<&Path>) -> Result<String, CliError> {
     let source = path.display().to_string();
     let text = crate::input::read_toml(path, &source)?;
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let loader = |file: &str| crate::input::read_referenced(&folder.join(file));
-    let fit = Fit::from_toml_str(&text, &source, &loader)
+    let parquet = |file: &str| {
+        let parquet = Path::new(file)
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("parquet"));
+        parquet.then(|| parquet_log(&folder.join(file)))
+    };
+    let fit = Fit::from_toml_str_with(&text, &source, &loader, &parquet)
         .map_err(|e| CliError::in_scenario(e, &text, &source))?;
     let dir = match out {
         Some(dir) => dir.to_path_buf(),

@@ -195,3 +195,87 @@ mod tests {
         assert_eq!(version[0].key, "ttmr.version");
     }
 }
+
+/// The columns of a Parquet log for `ttmr fit` (docs/fit.md): every column by name, in the
+/// file's order, as floats (DOUBLE, FLOAT and integer columns; a null is NaN), the columns
+/// pandas adds for a DataFrame's index (`__index_level_0__`, …) left out. Uncompressed or
+/// Snappy-compressed (what ttmr and pandas write); an error says why in words that follow
+/// `cannot be read: `.
+pub fn read_log(path: &std::path::Path) -> Result<ttmr_core::fit::LogColumns, String> {
+    use parquet::basic::Compression;
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use parquet::record::Field;
+
+    let data =
+        crate::input::read_bytes(path, crate::input::Kind::Referenced).map_err(|e| e.describe())?;
+    let reader = SerializedFileReader::new(bytes::Bytes::from(data))
+        .map_err(|e| format!("it is not a Parquet file ({e})"))?;
+    for group in reader.metadata().row_groups() {
+        for column in group.columns() {
+            let codec = column.compression();
+            if !matches!(codec, Compression::UNCOMPRESSED | Compression::SNAPPY) {
+                return Err(format!(
+                    "column {} is compressed with {codec}, which ttmr does not read: write the \
+                     log uncompressed or with Snappy (pandas: compression=\"snappy\")",
+                    column.column_path()
+                ));
+            }
+        }
+    }
+    let schema = reader.metadata().file_metadata().schema_descr_ptr();
+    let root = schema.root_schema();
+    if root.get_fields().iter().any(|f| !f.is_primitive()) {
+        return Err("it has nested columns; a log has one flat column per signal".into());
+    }
+    let all: Vec<String> = root
+        .get_fields()
+        .iter()
+        .map(|f| f.name().to_string())
+        .collect();
+    let kept: Vec<bool> = all
+        .iter()
+        .map(|n| !n.starts_with("__index_level_"))
+        .collect();
+    let names: Vec<String> = all
+        .iter()
+        .zip(&kept)
+        .filter(|(_, &k)| k)
+        .map(|(n, _)| n.clone())
+        .collect();
+    let rows = reader.metadata().file_metadata().num_rows().max(0) as usize;
+    let mut columns = vec![Vec::with_capacity(rows); names.len()];
+    let iter = reader
+        .get_row_iter(None)
+        .map_err(|e| format!("its rows cannot be read ({e})"))?;
+    for (r, row) in iter.enumerate() {
+        let row = row.map_err(|e| format!("row {r} cannot be read ({e})"))?;
+        let mut j = 0;
+        for ((name, field), &keep) in row.get_column_iter().zip(&kept) {
+            if !keep {
+                continue;
+            }
+            let value = match field {
+                Field::Null => f64::NAN,
+                Field::Double(v) => *v,
+                Field::Float(v) => f64::from(*v),
+                Field::Byte(v) => f64::from(*v),
+                Field::Short(v) => f64::from(*v),
+                Field::Int(v) => f64::from(*v),
+                Field::Long(v) => *v as f64,
+                Field::UByte(v) => f64::from(*v),
+                Field::UShort(v) => f64::from(*v),
+                Field::UInt(v) => f64::from(*v),
+                Field::ULong(v) => *v as f64,
+                other => {
+                    return Err(format!(
+                        "column {name}, row {r}: {other} is not a number (a log's columns are \
+                         floats or integers)"
+                    ))
+                }
+            };
+            columns[j].push(value);
+            j += 1;
+        }
+    }
+    Ok((names, columns))
+}

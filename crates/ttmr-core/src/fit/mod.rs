@@ -32,6 +32,10 @@ use serde::{Deserialize, Serialize};
 
 pub use log::{Log, TORQUE_COLUMNS, WHEEL_SPEED_COLUMNS};
 
+/// A log as named columns of samples: (names, one column per name), what
+/// [`Fit::from_toml_str_with`] takes from a front end that reads a log format itself.
+pub type LogColumns = (Vec<String>, Vec<Vec<f64>>);
+
 use kkt::Kkt;
 
 use crate::error::{Error, Result};
@@ -477,10 +481,24 @@ fn wrap(angle: f64) -> f64 {
 impl Fit {
     /// Reads a fit file (`source` names it in errors); `loader` reads the base scenario, what
     /// it references and the logs by the paths written in the file, relative to the fit file.
+    /// Every log is CSV text.
     pub fn from_toml_str(
         text: &str,
         source: &str,
         loader: &dyn Fn(&str) -> std::io::Result<String>,
+    ) -> Result<Fit> {
+        Fit::from_toml_str_with(text, source, loader, &|_| None)
+    }
+
+    /// [`Fit::from_toml_str`] with logs in other formats: `columns(path)` gives the named
+    /// columns of a log the front end reads itself (a Parquet file: `Some(Ok((names,
+    /// columns)))`, or `Some(Err(why))` if it cannot), `None` for a CSV log read through
+    /// `loader`. Either way the log is checked as [`Log::from_columns`] checks one.
+    pub fn from_toml_str_with(
+        text: &str,
+        source: &str,
+        loader: &dyn Fn(&str) -> std::io::Result<String>,
+        columns: &dyn Fn(&str) -> Option<std::result::Result<LogColumns, String>>,
     ) -> Result<Fit> {
         let spec: FitSpec = toml::from_str(text)
             .map_err(|e| toml_error::<FitSpec>(text, &e).locate(text, source))?;
@@ -513,6 +531,20 @@ impl Fit {
             .map_err(|e| e.locate(&base_text, &spec.base))?;
         let mut logs = Vec::with_capacity(spec.logs.len());
         for (i, path) in spec.logs.iter().enumerate() {
+            match columns(path) {
+                Some(Ok((names, data))) => {
+                    logs.push(Log::from_columns(path, names, data)?);
+                    continue;
+                }
+                Some(Err(why)) => {
+                    return Err(located(Error::invalid(
+                        format!("logs[{i}]"),
+                        format!("{path:?}"),
+                        format!("cannot be read: {why}"),
+                    )))
+                }
+                None => {}
+            }
             let log_text = loader(path).map_err(|e| {
                 located(Error::invalid(
                     format!("logs[{i}]"),
