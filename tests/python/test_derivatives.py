@@ -232,7 +232,7 @@ def test_stepper_rollouts_equal_stepping_every_candidate():
         stepper.rollouts(torque=[["a", "b"]])
     bad = torques.copy()
     bad[1, 2, 0] = np.nan
-    with pytest.raises(ValueError, match=r"inputs\[42\].*finite"):
+    with pytest.raises(ValueError, match=r"inputs\[42\].*finite \(candidate 1, step 2\)"):
         stepper.rollouts(torque=bad)
     with pytest.raises(ValueError, match="threads must be at least 1"):
         stepper.rollouts(torque=torques, threads=0)

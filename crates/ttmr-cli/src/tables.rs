@@ -132,70 +132,6 @@ fn split<T, U>(values: &[Option<T>], convert: impl Fn(&T) -> U) -> (Vec<U>, Vec<
     (present, levels)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_table_reads_back_with_its_types_and_nulls() {
-        use parquet::file::reader::{FileReader, SerializedFileReader};
-        use parquet::record::Field;
-        let bytes = to_bytes(&[
-            Column {
-                name: "run".into(),
-                values: Values::Int(vec![0, 1]),
-            },
-            Column {
-                name: "x".into(),
-                values: Values::Float(vec![Some(0.1), None]),
-            },
-            Column {
-                name: "error".into(),
-                values: Values::Text(vec![None, Some("diverged, \"badly\"".into())]),
-            },
-            Column {
-                name: "jackknifed".into(),
-                values: Values::Bool(vec![false, true]),
-            },
-        ])
-        .unwrap();
-        assert_eq!(&bytes[..4], b"PAR1");
-        assert_eq!(&bytes[bytes.len() - 4..], b"PAR1");
-        let path = std::env::temp_dir().join(format!("ttmr-tables-{}.parquet", std::process::id()));
-        std::fs::write(&path, &bytes).unwrap();
-        let reader = SerializedFileReader::new(std::fs::File::open(&path).unwrap()).unwrap();
-        let rows: Vec<Vec<(String, Field)>> = reader
-            .get_row_iter(None)
-            .unwrap()
-            .map(|row| {
-                row.unwrap()
-                    .get_column_iter()
-                    .map(|(name, field)| (name.clone(), field.clone()))
-                    .collect()
-            })
-            .collect();
-        std::fs::remove_file(&path).unwrap();
-        let column = |name: &str| -> Vec<Field> {
-            rows.iter()
-                .map(|row| row.iter().find(|(n, _)| n == name).unwrap().1.clone())
-                .collect()
-        };
-        assert_eq!(column("run"), [Field::Long(0), Field::Long(1)]);
-        assert_eq!(column("x"), [Field::Double(0.1), Field::Null]);
-        assert_eq!(
-            column("error"),
-            [Field::Null, Field::Str("diverged, \"badly\"".into())]
-        );
-        assert_eq!(
-            column("jackknifed"),
-            [Field::Bool(false), Field::Bool(true)]
-        );
-        let metadata = reader.metadata().file_metadata();
-        let version = metadata.key_value_metadata().unwrap();
-        assert_eq!(version[0].key, "ttmr.version");
-    }
-}
-
 /// The columns of a Parquet log for `ttmr fit` (docs/fit.md): every column by name, in the
 /// file's order, as floats (DOUBLE, FLOAT and integer columns; a null is NaN), the columns
 /// pandas adds for a DataFrame's index (`__index_level_0__`, …) left out. Uncompressed or
@@ -278,4 +214,68 @@ pub fn read_log(path: &std::path::Path) -> Result<ttmr_core::fit::LogColumns, St
         }
     }
     Ok((names, columns))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_table_reads_back_with_its_types_and_nulls() {
+        use parquet::file::reader::{FileReader, SerializedFileReader};
+        use parquet::record::Field;
+        let bytes = to_bytes(&[
+            Column {
+                name: "run".into(),
+                values: Values::Int(vec![0, 1]),
+            },
+            Column {
+                name: "x".into(),
+                values: Values::Float(vec![Some(0.1), None]),
+            },
+            Column {
+                name: "error".into(),
+                values: Values::Text(vec![None, Some("diverged, \"badly\"".into())]),
+            },
+            Column {
+                name: "jackknifed".into(),
+                values: Values::Bool(vec![false, true]),
+            },
+        ])
+        .unwrap();
+        assert_eq!(&bytes[..4], b"PAR1");
+        assert_eq!(&bytes[bytes.len() - 4..], b"PAR1");
+        let path = std::env::temp_dir().join(format!("ttmr-tables-{}.parquet", std::process::id()));
+        std::fs::write(&path, &bytes).unwrap();
+        let reader = SerializedFileReader::new(std::fs::File::open(&path).unwrap()).unwrap();
+        let rows: Vec<Vec<(String, Field)>> = reader
+            .get_row_iter(None)
+            .unwrap()
+            .map(|row| {
+                row.unwrap()
+                    .get_column_iter()
+                    .map(|(name, field)| (name.clone(), field.clone()))
+                    .collect()
+            })
+            .collect();
+        std::fs::remove_file(&path).unwrap();
+        let column = |name: &str| -> Vec<Field> {
+            rows.iter()
+                .map(|row| row.iter().find(|(n, _)| n == name).unwrap().1.clone())
+                .collect()
+        };
+        assert_eq!(column("run"), [Field::Long(0), Field::Long(1)]);
+        assert_eq!(column("x"), [Field::Double(0.1), Field::Null]);
+        assert_eq!(
+            column("error"),
+            [Field::Null, Field::Str("diverged, \"badly\"".into())]
+        );
+        assert_eq!(
+            column("jackknifed"),
+            [Field::Bool(false), Field::Bool(true)]
+        );
+        let metadata = reader.metadata().file_metadata();
+        let version = metadata.key_value_metadata().unwrap();
+        assert_eq!(version[0].key, "ttmr.version");
+    }
 }

@@ -822,7 +822,7 @@ fn batch_rollouts_equal_stepping_each_candidate() {
     bad[65] = Input::Velocity([f64::NAN, 0.0]);
     let message = refused(&bad, steps);
     assert!(
-        message.contains("inputs[65]") && message.contains("finite"),
+        message.contains("inputs[65]") && message.contains("finite (candidate 1, step 5)"),
         "{message}"
     );
     let kinematic = self::stepper(Layout::FixedCasters, Dynamics::Kinematic, InnerLoop::Ideal);

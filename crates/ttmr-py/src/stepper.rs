@@ -53,11 +53,6 @@ fn one_input(
 /// The inputs of `Stepper.rollouts`: a float array (candidates, steps, 2), flattened, and its
 /// first two dimensions (each at least 1).
 fn candidate_inputs(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, [usize; 2])> {
-    let shape_error = |got: String| {
-        PyValueError::new_err(format!(
-            "the inputs must be an array of shape (candidates, steps, 2), got {got}"
-        ))
-    };
     let array = py
         .import("numpy")?
         .call_method1("ascontiguousarray", (value, "float64"))
@@ -77,7 +72,15 @@ fn candidate_inputs(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<(Vec<f
                 .to_vec();
             Ok((values, [candidates, steps]))
         }
-        ref other => Err(shape_error(format!("shape {other:?}"))),
+        ref other => {
+            let dims: Vec<String> = other.iter().map(usize::to_string).collect();
+            let comma = if dims.len() == 1 { "," } else { "" };
+            Err(PyValueError::new_err(format!(
+                "the inputs must be an array of shape (candidates, steps, 2), got one of shape \
+                 ({}{comma})",
+                dims.join(", ")
+            )))
+        }
     }
 }
 

@@ -300,7 +300,7 @@ impl Stepper {
                 return Err(Error::invalid(
                     format!("inputs[{i}]"),
                     format!("{input:?}"),
-                    rule,
+                    format!("{rule} (candidate {}, step {})", i / steps, i % steps),
                 ));
             }
         }
