@@ -124,7 +124,8 @@ pub struct FitSpec {
     /// Base scenario, relative to the fit file: the vehicle (the initial guess), the model
     /// variant and the integrator.
     pub base: String,
-    /// Logged runs (CSV), relative to the fit file.
+    /// Logged runs, relative to the fit file: CSV, or a format the front end reads (Parquet in
+    /// the CLI, [`Fit::from_toml_str_with`]).
     pub logs: Vec<String>,
     /// The parameters to fit.
     pub parameters: Vec<FitParameter>,
