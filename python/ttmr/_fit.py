@@ -232,7 +232,7 @@ def _read_parquet(path: str | os.PathLike[str]) -> tuple[str, list[str], list[li
     NaN), the columns pandas adds for a DataFrame's index left out. Needs pyarrow."""
     source = os.fspath(path)
     try:
-        import pyarrow.parquet as pq  # noqa: PLC0415
+        import pyarrow.parquet as pq  # type: ignore[import-untyped, import-not-found, unused-ignore]  # noqa: PLC0415
     except ImportError:
         raise ScenarioError(
             f"{source}: reading a Parquet log needs pyarrow (pip install pyarrow), or pass the "

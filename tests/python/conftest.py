@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import signal
+
 import pytest
 
 import ttmr
 
 from support import SCENARIOS, short
+
+# The Ctrl-C tests (test_interrupt.py, test_fit.py) send SIGINT and expect Python's handler.
+# A shell that starts the suite as a background job (`cmd &` without job control) hands it
+# SIGINT ignored, and Python then keeps it ignored, in this process and in the children the
+# tests start. Restore the handler Python installs by default, so that the tests check ttmr
+# however the suite was started.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
