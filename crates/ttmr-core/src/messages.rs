@@ -31,8 +31,14 @@ const MAX_MESSAGE_CHARS: usize = 1000;
 pub(crate) fn toml_error<T: DeserializeOwned>(text: &str, error: &toml::de::Error) -> Error {
     let span = error.span();
     let message = error.message().trim_end();
+    // A field missing from the document itself: toml gives the empty span at its start (or
+    // the whole document), and the key the document starts with is not the one meant.
+    let whole = |s: &Range<usize>| s.start == 0 && (s.end == 0 || s.end >= text.trim_end().len());
     let rewritten = match &span {
         Some(span) if message == "duplicate key" => duplicate(text, span.clone()),
+        Some(span) if message.starts_with("missing field") && whole(span) => {
+            format!("{message} (at the top level of the file)")
+        }
         _ => {
             let found = span
                 .as_ref()
@@ -397,6 +403,24 @@ mod tests {
             Err(e) => toml_error::<Scenario>(text, &e).to_string(),
             Ok(_) => panic!("{text:?} parsed"),
         }
+    }
+
+    #[test]
+    fn a_missing_top_level_key_is_not_put_on_the_first_key() {
+        #[derive(Debug, serde::Deserialize)]
+        #[allow(dead_code)]
+        struct Two {
+            base: String,
+            noise: std::collections::BTreeMap<String, f64>,
+        }
+        let text = "base = \"guess.toml\"\n";
+        let e = toml::from_str::<Two>(text).unwrap_err();
+        let m = toml_error::<Two>(text, &e).to_string();
+        assert!(
+            m.contains("missing field `noise` (at the top level of the file)")
+                && !m.contains("base:"),
+            "{m}"
+        );
     }
 
     #[test]
