@@ -31,12 +31,11 @@ const MAX_MESSAGE_CHARS: usize = 1000;
 pub(crate) fn toml_error<T: DeserializeOwned>(text: &str, error: &toml::de::Error) -> Error {
     let span = error.span();
     let message = error.message().trim_end();
-    // A field missing from the document itself: toml gives the empty span at its start (or
-    // the whole document), and the key the document starts with is not the one meant.
-    let whole = |s: &Range<usize>| s.start == 0 && (s.end == 0 || s.end >= text.trim_end().len());
     let rewritten = match &span {
         Some(span) if message == "duplicate key" => duplicate(text, span.clone()),
-        Some(span) if message.starts_with("missing field") && whole(span) => {
+        // A field missing from the document itself: toml gives the empty span at its start,
+        // where the key the document starts with is not the one meant.
+        Some(span) if message.starts_with("missing field") && *span == (0..0) => {
             format!("{message} (at the top level of the file)")
         }
         _ => {
