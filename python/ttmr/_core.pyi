@@ -19,6 +19,7 @@ __all__ = [
     "Stepper",
     "_sensitivity",
     "_fit",
+    "_fit_defaults",
     "run",
     "run_batch",
     "_scenario_from_state",
@@ -350,6 +351,10 @@ def _fit(
     tolerance: float,
 ) -> _FitReport:
     """Fits vehicle parameters to logs, GIL released (use ``ttmr.fit``)."""
+
+def _fit_defaults() -> dict[str, Any]:
+    """The fit file's defaults (``segment``, ``dt``, ``loss``, ``huber``, ``max_iterations``,
+    ``tolerance``), which ``ttmr.fit``'s keyword defaults equal."""
 
 def trailer_column(base: str, index: int) -> str:
     """The name of trailer ``index``'s column ``base`` (0: the first trailer): ``x_n``,

@@ -315,7 +315,7 @@ def fit(
     loss: str = "squares",
     huber: float = 1.345,
     max_iterations: int = 100,
-    tolerance: float = 1e-8,
+    tolerance: float = 1e-6,
 ) -> FitResult:
     """Fits vehicle parameters of ``scenario`` to logged runs (ttmr-core's fit, docs/fit.md):
     Levenberg–Marquardt on the simulation error with multiple shooting and exact Jacobians. The
@@ -336,7 +336,8 @@ def fit(
     1 cm for x_q, y_q and 0.5° for theta_q, hitch_angle, for those some log has.
     ``segment``: multiple-shooting segment length, s. ``dt``: largest integration step, s
     (None: the scenario's). ``loss``: ``"squares"`` or ``"huber"`` (residuals beyond ``huber``
-    σ count linearly). ``max_iterations``, ``tolerance``: when to stop.
+    σ count linearly). ``max_iterations``, ``tolerance``: when to stop. The defaults are the
+    fit file's (docs/fit.md).
 
     Raises ``ScenarioError`` (with the location: the log and row, the key, ``loss``, …) for a
     bad log, key, bound, signal or setting.

@@ -231,6 +231,25 @@ def test_a_parquet_log_is_read_by_path_from_python_and_the_cli(
     assert reports["trajectory.csv"]["estimates"]["vehicle.trailer.body_mass"] == pytest.approx(
         120.0, rel=1e-3
     )
+    # Python with its defaults (noise too) and the CLI with the fit file's: the same fit, to
+    # rounding (the file's noise table is sorted by name, so the residuals' order differs).
+    assert by_path.iterations == reports["trajectory.csv"]["iterations"]
+    for key, value in reports["trajectory.csv"]["estimates"].items():
+        assert by_path.estimates[key] == pytest.approx(value, rel=1e-12, abs=0.0), key
+
+
+def test_the_keyword_defaults_are_the_fit_files() -> None:
+    """`ttmr.fit`'s options default to the fit file's (ttmr-core's `FitSettings::default()`),
+    so that the two front ends stop at the same point."""
+    import inspect  # noqa: PLC0415
+
+    from ttmr._core import _fit_defaults  # noqa: PLC0415
+
+    defaults = _fit_defaults()
+    signature = inspect.signature(ttmr.fit)
+    assert set(defaults) == {"segment", "dt", "loss", "huber", "max_iterations", "tolerance"}
+    for name, value in defaults.items():
+        assert signature.parameters[name].default == value, name
 
 
 def test_a_bad_parquet_log_is_an_error_that_says_why(

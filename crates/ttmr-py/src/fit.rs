@@ -33,6 +33,28 @@ fn parse_loss(loss: &str) -> Result<Loss, Error> {
     }
 }
 
+/// The fit file's defaults (ttmr-core's `FitSettings::default()`) as a dict of `segment`,
+/// `dt`, `loss`, `huber`, `max_iterations` and `tolerance`: what `ttmr.fit`'s keyword
+/// defaults must equal (a test checks them).
+#[pyfunction]
+pub fn _fit_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = FitSettings::default();
+    let out = PyDict::new(py);
+    out.set_item("segment", d.segment)?;
+    out.set_item("dt", d.dt)?;
+    out.set_item(
+        "loss",
+        match d.loss {
+            Loss::Squares => "squares",
+            Loss::Huber => "huber",
+        },
+    )?;
+    out.set_item("huber", d.huber)?;
+    out.set_item("max_iterations", d.max_iterations)?;
+    out.set_item("tolerance", d.tolerance)?;
+    Ok(out)
+}
+
 /// Fits `parameters` (key, lower, upper) of `scenario` (the initial guess) to `logs`, with the
 /// signals of `noise` (name, σ) in the residual, and returns the report as a dict (the fields of
 /// ttmr-core's `FitReport`, `scenario` the fitted scenario, `report` the text report). The GIL is
