@@ -10,7 +10,9 @@
 use nalgebra::Vector2;
 
 use crate::error::{Error, Result};
-use crate::geometry::{edges_cross, polygon_contains, polygon_contains_strictly, Bounds};
+use crate::geometry::{
+    edges_cross, polygon_contains, polygon_contains_strictly, rectangle_reach, Bounds,
+};
 pub use crate::geometry::{rectangle, union_area, ConvexPolygon};
 use crate::kinematics::poses;
 use crate::state::{StateLayout, THETA_Q};
@@ -35,6 +37,20 @@ pub fn trailer_outline(trailer: &Trailer, x_n: f64, y_n: f64, theta_n: f64) -> [
         x_n,
         y_n,
         theta_n,
+        trailer.outline_center(),
+        trailer.body_length,
+        trailer.body_width,
+    )
+}
+
+/// The farthest [`robot_outline`]'s corners lie from q, m (any heading).
+pub(crate) fn robot_reach(robot: &Robot) -> f64 {
+    rectangle_reach(robot.com_offset, robot.length, robot.width)
+}
+
+/// The farthest [`trailer_outline`]'s corners lie from n, m (any heading).
+pub(crate) fn trailer_reach(trailer: &Trailer) -> f64 {
+    rectangle_reach(
         trailer.outline_center(),
         trailer.body_length,
         trailer.body_width,

@@ -26,6 +26,15 @@ pub fn rectangle(
     ]
 }
 
+/// The farthest a [`rectangle`]'s corners lie from its (x, y), m, at every heading (the corners
+/// turn about (x, y) with θ): √((|center_ahead| + length/2)² + (width/2)²), widened by a margin
+/// for the corners' rounding, so that the disc of this radius about (x, y) holds them as
+/// computed.
+pub(crate) fn rectangle_reach(center_ahead: f64, length: f64, width: f64) -> f64 {
+    let reach = (center_ahead.abs() + 0.5 * length).hypot(0.5 * width);
+    reach * (1.0 + 1e-12) + 1e-12
+}
+
 /// A convex polygon of at most [`ConvexPolygon::MAX_VERTICES`] vertices, counter-clockwise, stored
 /// inline (no heap).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -337,6 +346,16 @@ impl Bounds {
         b
     }
 
+    /// The box of the disc of `radius` about `centre`.
+    pub(crate) fn around(centre: Vector2<f64>, radius: f64) -> Self {
+        Bounds {
+            x_min: centre.x - radius,
+            x_max: centre.x + radius,
+            y_min: centre.y - radius,
+            y_max: centre.y + radius,
+        }
+    }
+
     pub(crate) fn overlaps(&self, other: &Bounds) -> bool {
         self.x_min <= other.x_max
             && other.x_min <= self.x_max
@@ -418,4 +437,41 @@ pub(crate) fn edges_cross(polygon: &ConvexPolygon, ring: &[Vector2<f64>]) -> boo
             d1 * d2 < 0.0 && d3 * d4 < 0.0
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::Stream;
+
+    #[test]
+    fn a_rectangles_reach_holds_its_corners_and_is_tight() {
+        let mut stream = Stream::new(16);
+        let mut u = |lo: f64, hi: f64| lo + (hi - lo) * stream.next_uniform();
+        for _ in 0..2000 {
+            let (x, y, theta) = (u(-100.0, 100.0), u(-100.0, 100.0), u(-10.0, 10.0));
+            let (ahead, length, width) = (u(-2.0, 2.0), u(0.01, 3.0), u(0.01, 3.0));
+            let reach = rectangle_reach(ahead, length, width);
+            let corners = rectangle(x, y, theta, ahead, length, width);
+            // The planner's pre-test: the corners' box lies in the box of the reach's disc.
+            let around = Bounds::around(Vector2::new(x, y), reach);
+            let outline = Bounds::of(&corners);
+            assert!(
+                around.x_min <= outline.x_min
+                    && outline.x_max <= around.x_max
+                    && around.y_min <= outline.y_min
+                    && outline.y_max <= around.y_max,
+                "corners {corners:?} outside the reach {reach} of ({x}, {y})"
+            );
+            // The reach is the far corners' distance, whatever the heading.
+            let farthest = corners
+                .iter()
+                .map(|c| (c - Vector2::new(x, y)).norm())
+                .fold(0.0, f64::max);
+            assert!(farthest <= reach, "{farthest} > {reach}");
+            assert!(reach - farthest < 1e-9, "{farthest} far short of {reach}");
+        }
+        assert!((rectangle_reach(0.0, 3.0, 4.0) - 2.5).abs() < 1e-11);
+        assert!((rectangle_reach(-1.0, 4.0, 8.0) - 5.0).abs() < 1e-11);
+    }
 }

@@ -29,7 +29,9 @@ use nalgebra::{SVector, Vector2};
 
 use crate::control::{Command, Controller, Schedule};
 use crate::error::{Error, Result};
-use crate::footprint::{overlaps, robot_outline, trailer_outline, ConvexPolygon};
+use crate::footprint::{
+    overlaps, robot_outline, robot_reach, trailer_outline, trailer_reach, ConvexPolygon,
+};
 use crate::geometry::Bounds;
 use crate::model::Model;
 use crate::random::{mix, Stream, GOLDEN_GAMMA};
@@ -209,6 +211,8 @@ pub struct Planner {
     reference: Reference,
     settings: MppiSettings,
     obstacles: Vec<Obstacle>,
+    /// How far the robot's outline reaches from q, then each trailer's from its n, m.
+    reaches: Vec<f64>,
     steps: usize,
     /// Nominal commands (v_q, ω_q) of the planning steps, the first applied next.
     nominal: Vec<Vector2<f64>>,
@@ -256,6 +260,10 @@ impl Planner {
                 polygon: polygon.clone(),
             })
             .collect();
+        let vehicle = model.vehicle();
+        let reaches = std::iter::once(robot_reach(&vehicle.robot))
+            .chain(vehicle.trailers.iter().map(trailer_reach))
+            .collect();
         Ok(Planner {
             nominal: vec![Vector2::zeros(); steps],
             noise: vec![Vector2::zeros(); steps * settings.samples],
@@ -267,6 +275,7 @@ impl Planner {
             reference,
             settings,
             obstacles,
+            reaches,
             steps,
             applied: None,
             cycle: 0,
@@ -350,6 +359,7 @@ impl SizedCall for Cycle<'_> {
             targets: &planner.targets,
             settings: &planner.settings,
             obstacles: &planner.obstacles,
+            reaches: &planner.reaches,
             nominal: &planner.nominal,
             applied: planner.applied.unwrap_or_else(Vector2::zeros),
             cycle: planner.cycle,
@@ -406,6 +416,7 @@ struct Rollouts<'a> {
     targets: &'a [ReferenceSample],
     settings: &'a MppiSettings,
     obstacles: &'a [Obstacle],
+    reaches: &'a [f64],
     nominal: &'a [Vector2<f64>],
     applied: Vector2<f64>,
     cycle: u64,
@@ -513,23 +524,25 @@ impl Rollouts<'_> {
         }
         let collides = beyond
             || (!self.obstacles.is_empty() && {
-                let mut hit = self.hits(&robot_outline(
-                    &vehicle.robot,
-                    robot.x,
-                    robot.y,
-                    state[THETA_Q],
-                ));
+                let mut hit = self.near(robot, self.reaches[0])
+                    && self.hits(&robot_outline(
+                        &vehicle.robot,
+                        robot.x,
+                        robot.y,
+                        state[THETA_Q],
+                    ));
                 for (i, trailer) in vehicle.trailers.iter().enumerate().take(layout.trailers) {
                     if hit {
                         break;
                     }
                     let p = trailers[i];
-                    hit = self.hits(&trailer_outline(
-                        trailer,
-                        p.x,
-                        p.y,
-                        state[layout.theta_trailer(i)],
-                    ));
+                    hit = self.near(p, self.reaches[i + 1])
+                        && self.hits(&trailer_outline(
+                            trailer,
+                            p.x,
+                            p.y,
+                            state[layout.theta_trailer(i)],
+                        ));
                 }
                 hit
             });
@@ -537,6 +550,16 @@ impl Rollouts<'_> {
             penalty += settings.collision;
         }
         (tracking, penalty)
+    }
+
+    /// Whether some obstacle's bounding box meets the box of the disc of `reach` about `point`:
+    /// if none does, no outline within `reach` of `point` meets an obstacle's box, and [`hits`]
+    /// would say false (the test that spares the outline's sin/cos and hull, same result).
+    ///
+    /// [`hits`]: Rollouts::hits
+    fn near(&self, point: Vector2<f64>, reach: f64) -> bool {
+        let around = Bounds::around(point, reach);
+        self.obstacles.iter().any(|o| o.bounds.overlaps(&around))
     }
 
     /// Whether the outline `corners` overlaps any obstacle.
