@@ -468,13 +468,53 @@ pub(crate) fn tick<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
     let model = plant.model;
     let mut rhs = |_: f64, s: &SVector<S, N>| model.state_derivative(s, &input);
     let state = rk4_step_from(&mut rhs, t, &decision.state, &decision.derivative, dt);
-    if !state.as_slice()[..model.layout().len()]
+    all_finite(model.layout(), &state, t)?;
+    Ok((decision, state))
+}
+
+/// [`tick`]'s end state alone, as rollouts and replays keep it. A caller's torques on a
+/// dynamic plant need no observation: the input is applied as given, the state is integrated
+/// from as it is, and the first RK4 stage is the right-hand side there — the value [`decide`]
+/// derives from its observation, bit for bit — so the decision is not made.
+pub(crate) fn tick_state<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
+    plant: Plant<'_, P>,
+    controller: &mut Controller<S>,
+    drive: Drive<'_, S>,
+    t: f64,
+    dt: f64,
+    y: &SVector<S, N>,
+) -> Result<SVector<S, N>> {
+    let model = plant.model;
+    match drive {
+        Drive::Input {
+            torque: true,
+            values,
+        } if model.dynamics() != Dynamics::Kinematic => {
+            let mut rhs = |_: f64, s: &SVector<S, N>| model.state_derivative(s, &values);
+            let first = model.state_derivative(y, &values);
+            let state = rk4_step_from(&mut rhs, t, y, &first, dt);
+            all_finite(model.layout(), &state, t)?;
+            Ok(state)
+        }
+        _ => tick::<U, N, P, S>(plant, controller, drive, t, dt, y).map(|(_, state)| state),
+    }
+}
+
+/// An [`Error::Simulation`] at `t` unless every component of `state` the layout has is finite
+/// (dual numbers: their values).
+fn all_finite<const N: usize, S: Real>(
+    layout: &StateLayout,
+    state: &SVector<S, N>,
+    t: f64,
+) -> Result<()> {
+    if state.as_slice()[..layout.len()]
         .iter()
         .all(|v| v.re().is_finite())
     {
-        return Err(non_finite(t));
+        Ok(())
+    } else {
+        Err(non_finite(t))
     }
-    Ok((decision, state))
 }
 
 /// The error of a tick that left the state non-finite.

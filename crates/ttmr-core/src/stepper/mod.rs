@@ -28,7 +28,7 @@ use crate::reference::Reference;
 use crate::scalar::Real;
 use crate::state::{with_sizes, SizedCall, State};
 pub use crate::tick::Input;
-use crate::tick::{tick, Drive, Plant};
+use crate::tick::{tick, tick_state, Drive, Plant};
 pub use crate::trajectory::Trajectory;
 use crate::validate::check;
 use crate::vehicle::Vehicle;
@@ -572,7 +572,13 @@ impl SizedCall for Candidates<'_> {
                 y,
                 |_, y| {
                     k += 1;
-                    rows[k * dim..(k + 1) * dim].copy_from_slice(&y.as_slice()[..dim]);
+                    let row = &mut rows[k * dim..(k + 1) * dim];
+                    if dim == N {
+                        // A copy of known length: moves, not a call to memcpy.
+                        row.copy_from_slice(y.as_slice());
+                    } else {
+                        row.copy_from_slice(&y.as_slice()[..dim]);
+                    }
                 },
             );
             match rolled {
@@ -660,7 +666,7 @@ pub(crate) fn replay<const U: usize, const N: usize, P: Real, S: Real + From<P>>
         controller.period = h;
         for j in 0..steps {
             let t = start + j as f64 * h;
-            let (_, next) = tick::<U, N, P, S>(plant, controller, Drive::input(*input), t, h, &y)?;
+            let next = tick_state::<U, N, P, S>(plant, controller, Drive::input(*input), t, h, &y)?;
             y = next;
         }
         sample(times[k + 1], &y);
@@ -701,7 +707,7 @@ fn roll<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
             Source::Tracking { reference, .. } => Drive::Controller(Some(reference)),
             Source::Own(reference) => Drive::Controller(reference),
         };
-        let (_, next) = tick::<U, N, P, S>(plant, controller, drive, t, dt, &y)?;
+        let next = tick_state::<U, N, P, S>(plant, controller, drive, t, dt, &y)?;
         y = next;
         sample((k + 1) as f64 * dt, &y);
     }
