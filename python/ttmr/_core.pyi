@@ -284,7 +284,8 @@ class Stepper:
         state: _Floats | None = None,
         threads: int | None = None,
     ) -> tuple[_FloatArray, _FloatArray]:
-        """(t (K+1,), states (B, K+1, n)) of B candidates, inputs (B, K, 2) held a step each."""
+        """(t (K+1,), states (B, K+1, n)) of B candidates, inputs (B, K, 2) held a step each
+        (torques on one fixed-caster trailer: two candidates at a time in SIMD lanes)."""
     def sensitivities(
         self,
         keys: list[str],

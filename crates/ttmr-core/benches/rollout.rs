@@ -3,6 +3,7 @@
 //! equivalent scenario (a 10 s velocity schedule, recording at 50 Hz), and of its swept footprint.
 
 use std::hint::black_box;
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -94,5 +95,47 @@ fn rollout(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, rollout);
+/// Issue 16's MPPI-sized batch through `Stepper::rollouts`: 1,024 candidates × 100 RK4 steps of
+/// 20 ms under their own torques, every state kept (one thread: the bench is built without the
+/// `parallel` feature). Fixed casters go two lanes at a time; four casters stay scalar.
+fn rollouts(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rollouts-1024x100-20ms");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(5));
+    group.warm_up_time(Duration::from_secs(1));
+    for (name, layout, dynamics) in [
+        ("paper-fixed-casters", "paper-fixed-casters", "paper"),
+        ("exact-fixed-casters", "paper-fixed-casters", "exact"),
+        ("exact-four-casters", "paper-four-casters", "exact"),
+    ] {
+        let text = format!(
+            "[vehicle]\npreset = \"{layout}\"\n[model]\ndynamics = \"{dynamics}\"\n\
+             swivel_disturbance = true\n[integrator]\nmethod = \"rk4\"\ndt = 0.02\n\
+             [control]\ntype = \"torque-schedule\"\n\
+             segments = [{{ until = 2.0, tau = [2.0, 2.2] }}]\n"
+        );
+        let scenario: Scenario = toml::from_str(&text).expect("bench scenario parses");
+        let stepper = Stepper::from_scenario(&scenario).expect("stepper from the scenario");
+        let (candidates, steps) = (1024, 100);
+        let inputs: Vec<Input> = (0..candidates * steps)
+            .map(|i| {
+                let scale = 1.0 + 0.1 * ((i / steps) as f64 * 0.37).sin();
+                Input::Torque([2.0 * scale, 2.2 * scale])
+            })
+            .collect();
+        let start = stepper.state().to_vec();
+        let never = AtomicBool::new(false);
+        let mut states = Vec::new();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                stepper
+                    .rollouts(black_box(&start), &inputs, steps, &never, &mut states)
+                    .expect("rollouts")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, rollout, rollouts);
 criterion_main!(benches);

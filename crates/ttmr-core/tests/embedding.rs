@@ -725,39 +725,24 @@ fn tracking_rollout_equals_the_ticks_of_a_scenario_run() {
 /// Batch rollouts (issue 16): every candidate equals stepping its inputs one by one, bit for bit,
 /// on any number of threads; a candidate that blows up is reported and NaN past its failure
 /// while the others go on; a set cancel flag interrupts; bad inputs are refused with their index.
-#[test]
-fn batch_rollouts_equal_stepping_each_candidate() {
+/// `stepper.rollouts` of `inputs` (`steps` per candidate) from `initial`, checked bit for bit
+/// against stepping each candidate by hand, on the default pool and on 1 and 3 threads; the
+/// candidate `blown` (whose torques jump at step 20) must fail, NaN from its failure on, and
+/// only it. Returns the states.
+fn rollouts_equal_stepping(
+    stepper: &Stepper,
+    initial: &[f64],
+    inputs: &[Input],
+    steps: usize,
+    blown: usize,
+) -> Vec<f64> {
     use std::sync::atomic::AtomicBool;
-    let stepper = stepper(
-        Layout::FourCasters,
-        Dynamics::Exact,
-        InnerLoop::ComputedTorque,
-    );
-    let dt = stepper.settings().dt;
-    let initial = stepper
-        .state_from_pose([0.5, 1.0, -0.4], &[0.3], [0.4, 0.0])
-        .unwrap();
-    let (candidates, steps) = (7, 60);
-    let blown = 4;
-    let inputs: Vec<Input> = (0..candidates * steps)
-        .map(|i| {
-            let (c, k) = ((i / steps) as f64, (i % steps) as f64);
-            if i / steps == blown && i % steps >= 20 {
-                Input::Torque([1e300, -1e300])
-            } else if i / steps == 2 {
-                Input::Torque([1.0 + 0.1 * (0.3 * k).sin(), 1.5])
-            } else {
-                Input::Velocity([
-                    0.5 * (0.1 * c + 0.05 * k).sin(),
-                    0.8 * (0.7 * c - 0.1 * k).cos(),
-                ])
-            }
-        })
-        .collect();
     let never = AtomicBool::new(false);
+    let dt = stepper.settings().dt;
+    let candidates = inputs.len() / steps;
     let mut states = Vec::new();
     let failed = stepper
-        .rollouts(&initial, &inputs, steps, &never, &mut states)
+        .rollouts(initial, inputs, steps, &never, &mut states)
         .unwrap();
     assert_eq!(failed, vec![blown]);
     let n = initial.len();
@@ -765,10 +750,10 @@ fn batch_rollouts_equal_stepping_each_candidate() {
     for c in 0..candidates {
         let rows = &states[c * (steps + 1) * n..(c + 1) * (steps + 1) * n];
         let mut by_hand = stepper.clone();
-        by_hand.set_state(&initial).unwrap();
+        by_hand.set_state(initial).unwrap();
         assert_eq!(
             bits(&rows[..n]),
-            bits(&initial),
+            bits(initial),
             "candidate {c}: initial state"
         );
         let mut failed_at = None;
@@ -797,11 +782,75 @@ fn batch_rollouts_equal_stepping_each_candidate() {
         let mut again = Vec::new();
         let pool = ttmr_core::sweep::thread_pool(Some(threads)).unwrap();
         let failed = pool
-            .install(|| stepper.rollouts(&initial, &inputs, steps, &never, &mut again))
+            .install(|| stepper.rollouts(initial, inputs, steps, &never, &mut again))
             .unwrap();
         assert_eq!(failed, vec![blown]);
         assert_eq!(bits(&again), bits(&states), "{threads} threads");
     }
+    states
+}
+
+#[test]
+fn lane_rollouts_of_torques_equal_stepping_each_candidate() {
+    // One fixed-caster trailer under torques: candidates go through the model two lanes at a
+    // time (a pair with one velocity input, and the odd one out, stay scalar). The blown
+    // candidate 3 shares its lanes with candidate 2, which must not notice.
+    for dynamics in [Dynamics::Paper, Dynamics::Exact] {
+        let stepper = stepper(Layout::FixedCasters, dynamics, InnerLoop::ComputedTorque);
+        let initial = stepper
+            .state_from_pose([0.5, 1.0, -0.4], &[0.3], [0.4, 0.0])
+            .unwrap();
+        let (candidates, steps) = (7, 60);
+        let inputs: Vec<Input> = (0..candidates * steps)
+            .map(|i| {
+                let (c, k) = (i / steps, (i % steps) as f64);
+                if c == 3 && k >= 20.0 {
+                    Input::Torque([1e300, -1e300])
+                } else if c == 5 && k == 7.0 {
+                    Input::Velocity([0.3, 0.1])
+                } else {
+                    let c = c as f64;
+                    Input::Torque([
+                        2.0 * (0.1 * c + 0.05 * k).sin(),
+                        1.5 * (0.7 * c - 0.1 * k).cos(),
+                    ])
+                }
+            })
+            .collect();
+        rollouts_equal_stepping(&stepper, &initial, &inputs, steps, 3);
+    }
+}
+
+#[test]
+fn batch_rollouts_equal_stepping_each_candidate() {
+    use std::sync::atomic::AtomicBool;
+    let stepper = stepper(
+        Layout::FourCasters,
+        Dynamics::Exact,
+        InnerLoop::ComputedTorque,
+    );
+    let initial = stepper
+        .state_from_pose([0.5, 1.0, -0.4], &[0.3], [0.4, 0.0])
+        .unwrap();
+    let (candidates, steps) = (7, 60);
+    let blown = 4;
+    let inputs: Vec<Input> = (0..candidates * steps)
+        .map(|i| {
+            let (c, k) = ((i / steps) as f64, (i % steps) as f64);
+            if i / steps == blown && i % steps >= 20 {
+                Input::Torque([1e300, -1e300])
+            } else if i / steps == 2 {
+                Input::Torque([1.0 + 0.1 * (0.3 * k).sin(), 1.5])
+            } else {
+                Input::Velocity([
+                    0.5 * (0.1 * c + 0.05 * k).sin(),
+                    0.8 * (0.7 * c - 0.1 * k).cos(),
+                ])
+            }
+        })
+        .collect();
+    let never = AtomicBool::new(false);
+    let mut states = rollouts_equal_stepping(&stepper, &initial, &inputs, steps, blown);
     // A set cancel flag stops the call.
     let cancelled = AtomicBool::new(true);
     assert!(matches!(
