@@ -16,7 +16,7 @@ use nalgebra::{SVector, Vector2};
 
 use crate::control::{Command, Controller, TrackedPoses};
 use crate::error::{Error, Result};
-use crate::integrate::{locate_event, rk4_step_from, Dopri5};
+use crate::integrate::{locate_event, rk4_step, rk4_step_from, Dopri5};
 use crate::kanayama::TrackingError;
 use crate::model::{Dynamics, Evaluation, Model};
 use crate::random::Stream;
@@ -491,8 +491,7 @@ pub(crate) fn tick_state<const U: usize, const N: usize, P: Real, S: Real + From
             values,
         } if model.dynamics() != Dynamics::Kinematic => {
             let mut rhs = |_: f64, s: &SVector<S, N>| model.state_derivative(s, &values);
-            let first = model.state_derivative(y, &values);
-            let state = rk4_step_from(&mut rhs, t, y, &first, dt);
+            let state = rk4_step(&mut rhs, t, y, dt);
             all_finite(model.layout(), &state, t)?;
             Ok(state)
         }

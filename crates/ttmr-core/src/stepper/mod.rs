@@ -21,7 +21,7 @@ use nalgebra::SVector;
 use crate::control::{Command, Controller, InnerSettings, Limits, Schedule, Track};
 use crate::error::{Error, Result};
 use crate::footprint::{outlines, Outlines};
-use crate::integrate::rk4_step_from;
+use crate::integrate::rk4_step;
 use crate::kanayama::KanayamaGains;
 use crate::lanes::{lane, Lanes};
 use crate::model::{Dynamics, Model, Swivel};
@@ -577,13 +577,7 @@ impl SizedCall for Candidates<'_> {
                 y,
                 |_, y| {
                     k += 1;
-                    let row = &mut rows[k * dim..(k + 1) * dim];
-                    if dim == N {
-                        // A copy of known length: moves, not a call to memcpy.
-                        row.copy_from_slice(y.as_slice());
-                    } else {
-                        row.copy_from_slice(&y.as_slice()[..dim]);
-                    }
+                    rows[k * dim..(k + 1) * dim].copy_from_slice(&y.as_slice()[..dim]);
                 },
             );
             match rolled {
@@ -689,8 +683,7 @@ fn lane_rollouts<const N: usize, const L: usize>(
             Lanes(std::array::from_fn(|c| torque(c, k, 1))),
         );
         let mut rhs = |_: f64, s: &SVector<Lanes<L>, N>| lane_model.state_derivative(s, &input);
-        let first = lane_model.state_derivative(&state, &input);
-        state = rk4_step_from(&mut rhs, k as f64 * dt, &state, &first, dt);
+        state = rk4_step(&mut rhs, k as f64 * dt, &state, dt);
         for (c, failed) in failed.iter_mut().enumerate() {
             if *failed {
                 continue;
