@@ -240,6 +240,7 @@ pub(crate) fn outer<const U: usize, S: Real>(
 }
 
 impl<const U: usize, S: Real> DynamicTerms<U, S> {
+    #[inline(always)]
     fn zero() -> Self {
         DynamicTerms {
             mass: SMatrix::zeros(),
@@ -505,6 +506,18 @@ impl<P: Real> Model<P> {
         state: &SVector<S, N>,
         input: &Vector2<S>,
     ) -> SVector<S, N> {
+        self.state_derivative_inlined(state, input)
+    }
+
+    /// [`Model::state_derivative`], always inlined into its caller: a SIMD kernel compiled for
+    /// a wider instruction set than the build's (`#[target_feature]`) calls it so that the
+    /// model's code is compiled inside the kernel, with its instructions.
+    #[inline(always)]
+    pub(crate) fn state_derivative_inlined<const N: usize, S: Real + From<P>>(
+        &self,
+        state: &SVector<S, N>,
+        input: &Vector2<S>,
+    ) -> SVector<S, N> {
         match self.layout.speeds {
             2 => match &self.single {
                 Some(single) if Self::single_applies::<2>(single) => {
@@ -572,7 +585,7 @@ impl<P: Real> Model<P> {
 
     /// v̇ = (M̄ + ΔM)⁻¹ (B̄τ + friction − n̄v − Δn) (eq 19); NaN unless the mass matrix is
     /// positive definite.
-    #[inline]
+    #[inline(always)]
     fn acceleration<const U: usize, S: Real + From<P>>(
         &self,
         terms: &DynamicTerms<U, S>,

@@ -792,15 +792,22 @@ fn rollouts_equal_stepping(
 
 #[test]
 fn lane_rollouts_of_torques_equal_stepping_each_candidate() {
-    // One fixed-caster trailer under torques: candidates go through the model two lanes at a
-    // time (a pair with one velocity input, and the odd one out, stay scalar). The blown
-    // candidate 3 shares its lanes with candidate 2, which must not notice.
-    for dynamics in [Dynamics::Paper, Dynamics::Exact] {
-        let stepper = stepper(Layout::FixedCasters, dynamics, InnerLoop::ComputedTorque);
+    // One trailer under torques: candidates go through the model in lanes, two (SSE2, fixed
+    // casters) or four (AVX2) at a time; a group with one velocity input, and the candidates
+    // left over, stay scalar. The blown candidate 3 shares its lanes with candidate 2 (and 0,
+    // 1 in groups of four), which must not notice. 11 candidates: groups of two and of four
+    // each meet a full torque group, a mixed group and a short one.
+    for (layout, dynamics) in [
+        (Layout::FixedCasters, Dynamics::Paper),
+        (Layout::FixedCasters, Dynamics::Exact),
+        (Layout::FourCasters, Dynamics::Paper),
+        (Layout::FourCasters, Dynamics::Exact),
+    ] {
+        let stepper = stepper(layout, dynamics, InnerLoop::ComputedTorque);
         let initial = stepper
             .state_from_pose([0.5, 1.0, -0.4], &[0.3], [0.4, 0.0])
             .unwrap();
-        let (candidates, steps) = (7, 60);
+        let (candidates, steps) = (11, 60);
         let inputs: Vec<Input> = (0..candidates * steps)
             .map(|i| {
                 let (c, k) = (i / steps, (i % steps) as f64);

@@ -4,6 +4,40 @@ use nalgebra::SVector;
 
 use crate::scalar::Real;
 
+/// One classic RK4 step of `y' = f(t, y)` from `(t, y)` by `h`, with `f` written as
+/// `|t, y| expression`: the body of [`rk4_step`], and of kernels that must have the right-hand
+/// side compiled inside them, where a closure would stay a function of its own (a
+/// `#[target_feature]` kernel does not pass its instructions on to a closure it calls: the AVX2
+/// rollouts of `crate::stepper`). The four stages are one loop, so the expression is expanded
+/// once; the values are [`rk4_step_from`]'s after k1 = f(t, y), bit for bit.
+macro_rules! rk4 {
+    (|$time:ident, $at:ident| $f:expr, $t:expr, $y:expr, $h:expr) => {{
+        let (t, y, h): (f64, &SVector<_, _>, f64) = ($t, $y, $h);
+        let half = 0.5 * h;
+        let lift = $crate::integrate::rk4::scalar_like;
+        let [half_step, step, sixth] = [lift(y, half), lift(y, h), lift(y, h / 6.0)];
+        let mut k = [SVector::zeros(); 4];
+        for stage in 0..4 {
+            let ($time, $at) = match stage {
+                0 => (t, *y),
+                1 => (t + half, y + k[0] * half_step),
+                2 => (t + half, y + k[1] * half_step),
+                _ => (t + h, y + k[2] * step),
+            };
+            let $at = &$at;
+            k[stage] = $f;
+        }
+        y + (k[0] + (k[1] + k[2]) * lift(y, 2.0) + k[3]) * sixth
+    }};
+}
+pub(crate) use rk4;
+
+/// `value` in the scalar of `like` (for [`rk4!`], which names no type).
+#[inline(always)]
+pub(crate) fn scalar_like<S: Real, const N: usize>(_like: &SVector<S, N>, value: f64) -> S {
+    S::from(value)
+}
+
 /// Advances `y' = f(t, y)` by one classic RK4 step of size `h` from `(t, y)` and returns `y(t + h)`.
 ///
 /// Fourth order, four evaluations of `f`, no error estimate and no allocation. `h` may be
@@ -17,8 +51,7 @@ pub fn rk4_step<const N: usize, S: Real, F>(
 where
     F: FnMut(f64, &SVector<S, N>) -> SVector<S, N>,
 {
-    let k1 = f(t, y);
-    rk4_step_from(f, t, y, &k1, h)
+    rk4!(|time, at| f(time, at), t, y, h)
 }
 
 /// [`rk4_step`] with the first stage k1 = f(t, y) already known (e.g. computed together with

@@ -380,7 +380,8 @@ impl<P: Real> Model<P> {
     }
 
     /// [`Model::state_derivative`] on the one-trailer hot path (U = 2 + free trailer yaw).
-    #[inline]
+    /// Always inlined: into `state_derivative` as before, and into the AVX2 rollout kernel.
+    #[inline(always)]
     pub(super) fn single_derivative<const U: usize, const N: usize, S: Real + From<P>>(
         &self,
         single: &SingleTrailer<P>,

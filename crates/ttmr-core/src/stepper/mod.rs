@@ -21,9 +21,7 @@ use nalgebra::SVector;
 use crate::control::{Command, Controller, InnerSettings, Limits, Schedule, Track};
 use crate::error::{Error, Result};
 use crate::footprint::{outlines, Outlines};
-use crate::integrate::rk4_step;
 use crate::kanayama::KanayamaGains;
-use crate::lanes::{lane, Lanes};
 use crate::model::{Dynamics, Model, Swivel};
 use crate::placement::{place, CasterHeadings, Placement};
 use crate::reference::Reference;
@@ -35,7 +33,10 @@ pub use crate::trajectory::Trajectory;
 use crate::validate::check;
 use crate::vehicle::Vehicle;
 
+use lanes::RolloutLanes;
+
 mod derivatives;
+mod lanes;
 
 pub(crate) use derivatives::Rolled;
 pub use derivatives::{Sensitivities, StepJacobians};
@@ -587,23 +588,19 @@ impl SizedCall for Candidates<'_> {
             }
         };
         let rows = (steps + 1) * dim;
-        // Torques on a dynamic model need no controller: ROLLOUT_LANES candidates at a time go
+        // Torques on a dynamic model need no controller: a group of candidates at a time goes
         // through the model in lanes, each lane its candidate's scalar rollout bit for bit —
-        // where lanes pay (`lanes_pay`).
-        let lane_model = lanes_pay(&stepper.model)
-            .then(|| Model::<Lanes<ROLLOUT_LANES>>::lanes(&[&stepper.model; ROLLOUT_LANES]).ok())
-            .flatten();
+        // where lanes pay, as wide as the CPU's registers (`RolloutLanes`).
+        let lanes = RolloutLanes::for_model(&stepper.model);
+        let width = lanes.as_ref().map_or(1, RolloutLanes::width);
         let group = |(inputs, rows_of): (&[Input], &mut [f64])| -> Result<Vec<bool>> {
             let torques = inputs.iter().all(|i| matches!(i, Input::Torque(_)));
-            match &lane_model {
-                Some(lane_model) if torques && inputs.len() == ROLLOUT_LANES * steps => {
+            match &lanes {
+                Some(lanes) if torques && inputs.len() == width * steps => {
                     if cancel.load(Ordering::Relaxed) {
                         return Err(Error::Interrupted { t: 0.0 });
                     }
-                    let failed = lane_rollouts::<N, ROLLOUT_LANES>(
-                        lane_model, &y, inputs, steps, stepper.dt, dim, rows_of,
-                    );
-                    Ok(failed.to_vec())
+                    Ok(lanes.roll::<N>(&y, inputs, steps, stepper.dt, rows_of))
                 }
                 _ => inputs
                     .chunks(steps)
@@ -612,7 +609,7 @@ impl SizedCall for Candidates<'_> {
                     .collect(),
             }
         };
-        let (inputs_per_group, rows_per_group) = (ROLLOUT_LANES * steps, ROLLOUT_LANES * rows);
+        let (inputs_per_group, rows_per_group) = (width * steps, width * rows);
         #[cfg(feature = "parallel")]
         let failed: Vec<bool> = {
             use rayon::prelude::*;
@@ -636,68 +633,6 @@ impl SizedCall for Candidates<'_> {
             .filter_map(|(c, &f)| f.then_some(c))
             .collect())
     }
-}
-
-/// Candidates rolled out together in lanes by [`Stepper::rollouts`] (torque inputs): two
-/// `f64` fill the SSE2 register of the default x86-64 build (docs/performance.md, SIMD lanes).
-const ROLLOUT_LANES: usize = 2;
-
-/// Whether torque rollouts of `model` go through lanes: a dynamic model of one trailer on
-/// fixed casters. Measured on the SSE2 build (docs/performance.md), lanes of two made such
-/// rollouts 1.43× (paper) and 1.16× (exact) faster, but four-caster trailers 1.03× (paper) and
-/// 0.80× (exact): those stay scalar.
-fn lanes_pay(model: &Model) -> bool {
-    let layout = model.layout();
-    model.dynamics() != Dynamics::Kinematic
-        && layout.trailers == 1
-        && model.vehicle().trailers[0].layout.has_fixed_wheels()
-}
-
-/// L candidates of torques from `y`, `steps` RK4 steps of `dt` each, through `lane_model`
-/// (L copies of the stepper's model): lane c is candidate c's `tick_state` rollout bit for bit
-/// (the same first stage and RK4 stages, each lane operation its `f64` one). Rows as in
-/// [`Candidates`]; a candidate whose state turns non-finite keeps NaN rows from there and is
-/// returned as failed.
-fn lane_rollouts<const N: usize, const L: usize>(
-    lane_model: &Model<Lanes<L>>,
-    y: &SVector<f64, N>,
-    inputs: &[Input],
-    steps: usize,
-    dt: f64,
-    dim: usize,
-    rows: &mut [f64],
-) -> [bool; L] {
-    let per_candidate = (steps + 1) * dim;
-    for c in 0..L {
-        rows[c * per_candidate..c * per_candidate + dim].copy_from_slice(&y.as_slice()[..dim]);
-    }
-    let torque = |c: usize, k: usize, wheel: usize| match inputs[c * steps + k] {
-        Input::Torque(tau) => tau[wheel],
-        Input::Velocity(_) => f64::NAN, // not given: the caller checks the group is torques
-    };
-    let mut state = y.map(Lanes::splat);
-    let mut failed = [false; L];
-    for k in 0..steps {
-        let input = nalgebra::Vector2::new(
-            Lanes(std::array::from_fn(|c| torque(c, k, 0))),
-            Lanes(std::array::from_fn(|c| torque(c, k, 1))),
-        );
-        let mut rhs = |_: f64, s: &SVector<Lanes<L>, N>| lane_model.state_derivative(s, &input);
-        state = rk4_step(&mut rhs, k as f64 * dt, &state, dt);
-        for (c, failed) in failed.iter_mut().enumerate() {
-            if *failed {
-                continue;
-            }
-            let next = lane(&state, c);
-            if next.as_slice()[..dim].iter().all(|v| v.is_finite()) {
-                let at = c * per_candidate + (k + 1) * dim;
-                rows[at..at + dim].copy_from_slice(&next.as_slice()[..dim]);
-            } else {
-                *failed = true;
-            }
-        }
-    }
-    failed
 }
 
 /// A replay at the layout's sizes.

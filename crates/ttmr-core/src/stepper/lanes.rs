@@ -1,0 +1,283 @@
+//! Torque rollouts in SIMD lanes (issue 16): [`Stepper::rollouts`](super::Stepper::rollouts)
+//! sends a group of torque candidates through one lane model at a time, each lane its
+//! candidate's scalar rollout bit for bit, as wide as the CPU's registers: four lanes in one
+//! AVX2 register where the CPU has AVX2 (detected at run time, so one build and one wheel run
+//! everywhere), else two in the SSE2 register every x86-64 CPU has.
+//!
+//! The AVX2 kernel is the same generic code as the two-lane one, compiled a second time inside
+//! a `#[target_feature(enable = "avx2")]` function: the RK4 step (`integrate::rk4::rk4!`, the
+//! body of `rk4_step`) and [`Model::state_derivative`]'s one-trailer path are expanded and
+//! inlined into it, so the model runs there with AVX2 instructions. Lane operations stay IEEE-754 operations of their lane (AVX2 adds no
+//! fused multiply-add; the compiler never contracts), so both kernels give the scalar bits.
+
+use nalgebra::SVector;
+
+use crate::integrate::rk4::rk4;
+use crate::lanes::{lane, Lanes};
+use crate::model::{Dynamics, Model};
+
+use super::Input;
+
+/// The lane model of a stepper's torque rollouts, as wide as this CPU's registers (boxed: a
+/// lane model of four is 7.5 kB; it is built once per `rollouts` call).
+pub(super) enum RolloutLanes {
+    /// Two lanes: the SSE2 register of the x86-64 baseline (and the width of other targets).
+    Pairs(Box<Model<Lanes<2>>>),
+    /// Four lanes: one AVX2 register, on x86-64 CPUs that have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    Quads(Box<Model<Lanes<4>>>),
+}
+
+impl RolloutLanes {
+    /// The lanes for torque rollouts of `model` on this CPU, or `None` where lanes do not pay.
+    pub(super) fn for_model(model: &Model) -> Option<Self> {
+        Self::with_isa(model, has_avx2())
+    }
+
+    /// The lanes for `model` with AVX2 (`avx2`) or the baseline's SSE2. Measured
+    /// (docs/performance.md, "Batch rollouts in lanes"): a dynamic model of one trailer pays on
+    /// fixed casters with either; on four casters only with AVX2's four lanes (SSE2's two made
+    /// the exact model's rollouts 0.80× as fast).
+    fn with_isa(model: &Model, avx2: bool) -> Option<Self> {
+        let layout = model.layout();
+        let one_trailer = model.dynamics() != Dynamics::Kinematic && layout.trailers == 1;
+        let fixed = one_trailer && model.vehicle().trailers[0].layout.has_fixed_wheels();
+        #[cfg(target_arch = "x86_64")]
+        if avx2 && one_trailer {
+            return Model::<Lanes<4>>::lanes(&[model; 4])
+                .ok()
+                .map(|m| Self::Quads(Box::new(m)));
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = avx2;
+        fixed
+            .then(|| {
+                Model::<Lanes<2>>::lanes(&[model; 2])
+                    .ok()
+                    .map(|m| Self::Pairs(Box::new(m)))
+            })
+            .flatten()
+    }
+
+    /// Candidates per group.
+    pub(super) fn width(&self) -> usize {
+        match self {
+            RolloutLanes::Pairs(_) => 2,
+            #[cfg(target_arch = "x86_64")]
+            RolloutLanes::Quads(_) => 4,
+        }
+    }
+
+    /// [`width`](Self::width) candidates of torques from `y` (`inputs`: `steps` per candidate,
+    /// candidate-major), `steps` RK4 steps of `dt` each, into `rows` ((steps + 1) states of the
+    /// layout's length per candidate, as [`Stepper::rollouts`](super::Stepper::rollouts)
+    /// writes them). A candidate whose state turns non-finite keeps NaN rows from there and is
+    /// reported failed (`true`).
+    pub(super) fn roll<const N: usize>(
+        &self,
+        y: &SVector<f64, N>,
+        inputs: &[Input],
+        steps: usize,
+        dt: f64,
+        rows: &mut [f64],
+    ) -> Vec<bool> {
+        match self {
+            RolloutLanes::Pairs(model) => lane_rollouts(model, y, inputs, steps, dt, rows).to_vec(),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Quads` is only built when `has_avx2()` said the CPU has AVX2 (or, in the
+            // tests, after checking it).
+            RolloutLanes::Quads(model) => unsafe {
+                lane_rollouts_avx2(model, y, inputs, steps, dt, rows).to_vec()
+            },
+        }
+    }
+}
+
+/// Whether this CPU has AVX2 (x86-64, detected once by the standard library).
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// [`lane_rollouts`] of four lanes compiled with AVX2: the model is inlined into it
+/// ([`Model::state_derivative_inlined`]), so all of it runs on 256-bit registers.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lane_rollouts_avx2<const N: usize>(
+    lane_model: &Model<Lanes<4>>,
+    y: &SVector<f64, N>,
+    inputs: &[Input],
+    steps: usize,
+    dt: f64,
+    rows: &mut [f64],
+) -> [bool; 4] {
+    lane_rollouts(lane_model, y, inputs, steps, dt, rows)
+}
+
+/// L candidates of torques from `y` through `lane_model` (L copies of the stepper's model):
+/// lane c is candidate c's `tick_state` rollout bit for bit (the same first stage and RK4
+/// stages, each lane operation its `f64` one); see [`RolloutLanes::roll`]. Always inlined, so
+/// that [`lane_rollouts_avx2`] compiles all of it with AVX2.
+#[inline(always)]
+fn lane_rollouts<const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    y: &SVector<f64, N>,
+    inputs: &[Input],
+    steps: usize,
+    dt: f64,
+    rows: &mut [f64],
+) -> [bool; L] {
+    let dim = lane_model.layout().len();
+    let per_candidate = (steps + 1) * dim;
+    for c in 0..L {
+        rows[c * per_candidate..c * per_candidate + dim].copy_from_slice(&y.as_slice()[..dim]);
+    }
+    let torque = |c: usize, k: usize, wheel: usize| match inputs[c * steps + k] {
+        Input::Torque(tau) => tau[wheel],
+        Input::Velocity(_) => f64::NAN, // not given: the caller checks the group is torques
+    };
+    let mut state = y.map(Lanes::splat);
+    let mut failed = [false; L];
+    for k in 0..steps {
+        let input = nalgebra::Vector2::new(
+            Lanes(std::array::from_fn(|c| torque(c, k, 0))),
+            Lanes(std::array::from_fn(|c| torque(c, k, 1))),
+        );
+        // `rk4!`, not `rk4_step`: the model is expanded here, inside the kernel.
+        state = rk4!(
+            |_time, at| lane_model.state_derivative_inlined(at, &input),
+            k as f64 * dt,
+            &state,
+            dt
+        );
+        for (c, failed) in failed.iter_mut().enumerate() {
+            if *failed {
+                continue;
+            }
+            let next = lane(&state, c);
+            if next.as_slice()[..dim].iter().all(|v| v.is_finite()) {
+                let at = c * per_candidate + (k + 1) * dim;
+                rows[at..at + dim].copy_from_slice(&next.as_slice()[..dim]);
+            } else {
+                *failed = true;
+            }
+        }
+    }
+    failed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::State;
+    use crate::stepper::{Stepper, StepperSettings};
+    use crate::vehicle::{Layout, Vehicle};
+
+    /// Rows and failures of `lanes.roll` over `candidates` (a multiple of its width).
+    fn roll_all(
+        lanes: &RolloutLanes,
+        y: &State,
+        inputs: &[Input],
+        steps: usize,
+        dim: usize,
+    ) -> (Vec<u64>, Vec<bool>) {
+        let per_candidate = (steps + 1) * dim;
+        let width = lanes.width();
+        let candidates = inputs.len() / steps;
+        let mut rows = vec![0.0; candidates * per_candidate];
+        let mut failed = Vec::new();
+        for (group, rows) in inputs
+            .chunks(width * steps)
+            .zip(rows.chunks_mut(width * per_candidate))
+        {
+            failed.extend(lanes.roll(y, group, steps, 0.02, rows));
+        }
+        (rows.iter().map(|v| v.to_bits()).collect(), failed)
+    }
+
+    #[test]
+    fn both_kernels_give_the_same_bits_on_every_one_trailer_layout() {
+        // The public rollouts use one kernel per CPU (tests/embedding.rs checks it against
+        // stepping); this checks the two-lane SSE2 kernel against the four-lane AVX2 one, so
+        // that a machine with AVX2 tests both. Candidate 5 blows up beside healthy lanes.
+        for layout in [Layout::FixedCasters, Layout::FourCasters] {
+            for dynamics in [Dynamics::Paper, Dynamics::Exact] {
+                let stepper =
+                    Stepper::new(Vehicle::paper(layout), dynamics, StepperSettings::default())
+                        .expect("paper vehicle");
+                let model = stepper.model();
+                let dim = model.layout().len();
+                let start = stepper
+                    .state_from_pose([0.5, 1.0, -0.4], &[0.3], [0.4, 0.0])
+                    .expect("pose");
+                let mut y = State::zeros();
+                y.as_mut_slice()[..dim].copy_from_slice(&start);
+                let (candidates, steps) = (8, 40);
+                let inputs: Vec<Input> = (0..candidates * steps)
+                    .map(|i| {
+                        let (c, k) = (i / steps, i % steps);
+                        if c == 5 && k >= 15 {
+                            Input::Torque([1e300, -1e300])
+                        } else {
+                            let (c, k) = (c as f64, k as f64);
+                            Input::Torque([
+                                2.0 * (0.1 * c + 0.05 * k).sin(),
+                                1.5 * (0.7 * c - 0.1 * k).cos(),
+                            ])
+                        }
+                    })
+                    .collect();
+                let pairs = RolloutLanes::Pairs(Box::new(
+                    Model::<Lanes<2>>::lanes(&[model; 2]).expect("lane model"),
+                ));
+                let (pair_rows, pair_failed) = roll_all(&pairs, &y, &inputs, steps, dim);
+                let expected_failed: Vec<bool> = (0..candidates).map(|c| c == 5).collect();
+                assert_eq!(pair_failed, expected_failed, "{layout:?} {dynamics:?}");
+                if !has_avx2() {
+                    eprintln!("no AVX2 on this CPU: the four-lane kernel is not run");
+                    continue;
+                }
+                #[cfg(target_arch = "x86_64")]
+                {
+                    let quads = RolloutLanes::with_isa(model, true).expect("one trailer: lanes");
+                    assert_eq!(quads.width(), 4);
+                    let (quad_rows, quad_failed) = roll_all(&quads, &y, &inputs, steps, dim);
+                    assert_eq!(quad_failed, expected_failed, "{layout:?} {dynamics:?}");
+                    let first_difference =
+                        pair_rows.iter().zip(&quad_rows).position(|(a, b)| a != b);
+                    assert_eq!(first_difference, None, "{layout:?} {dynamics:?}: row value");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lanes_are_chosen_by_layout_and_instruction_set() {
+        let model = |layout| {
+            Stepper::new(
+                Vehicle::paper(layout),
+                Dynamics::Exact,
+                StepperSettings::default(),
+            )
+            .expect("paper vehicle")
+            .model()
+            .clone()
+        };
+        let (fixed, four) = (model(Layout::FixedCasters), model(Layout::FourCasters));
+        let width = |m: &Model, avx2| RolloutLanes::with_isa(m, avx2).map(|l| l.width());
+        assert_eq!(width(&fixed, false), Some(2));
+        assert_eq!(width(&four, false), None, "SSE2 pairs lose on four casters");
+        #[cfg(target_arch = "x86_64")]
+        {
+            assert_eq!(width(&fixed, true), Some(4));
+            assert_eq!(width(&four, true), Some(4));
+        }
+    }
+}
