@@ -26,6 +26,7 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX sig
 # stop.max_ticks allows by default: about a minute of wall time each); prints "calling" just before the call and, on KeyboardInterrupt, a JSON report.
 CHILD = r"""
 import json, sys, threading, time
+import numpy as np
 import ttmr
 from support import ROOT, SCENARIOS
 
@@ -42,6 +43,10 @@ calls = {
     "run_batch_default_threads": lambda: ttmr.run_batch([scenario] * 3),
     "sweep": lambda: ttmr.sweep(sweep, threads=2),
     "Sweep.run_rows": lambda: sweep.run_rows(),
+    # 20,000 candidates x 200 steps through the inner loop: seconds of work, cancelled
+    # between candidates (each well under a millisecond).
+    "Stepper.rollouts": lambda: ttmr.Stepper(scenario).rollouts(
+        velocity=np.tile([0.5, 0.1], (20_000, 200, 1)), threads=2),
 }
 call = calls[sys.argv[1]]
 print("calling", flush=True)
@@ -61,7 +66,14 @@ print("the call returned", flush=True)
 sys.exit(1)
 """
 
-ENTRY_POINTS = ["run", "run_batch", "run_batch_default_threads", "sweep", "Sweep.run_rows"]
+ENTRY_POINTS = [
+    "run",
+    "run_batch",
+    "run_batch_default_threads",
+    "sweep",
+    "Sweep.run_rows",
+    "Stepper.rollouts",
+]
 
 
 @pytest.mark.parametrize("entry_point", ENTRY_POINTS)

@@ -50,9 +50,13 @@ fn one_input(
     }
 }
 
-/// The inputs of `Stepper.rollouts`: a float array (candidates, steps, 2), flattened, and its
-/// first two dimensions (each at least 1).
-fn candidate_inputs(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, [usize; 2])> {
+/// The inputs of `Stepper.rollouts` from a float array (candidates, steps, 2), each pair made an
+/// input by `kind`, and its first two dimensions (each at least 1).
+fn candidate_inputs(
+    py: Python<'_>,
+    value: &Bound<'_, PyAny>,
+    kind: fn([f64; 2]) -> Input,
+) -> PyResult<(Vec<Input>, [usize; 2])> {
     let array = py
         .import("numpy")?
         .call_method1("ascontiguousarray", (value, "float64"))
@@ -66,11 +70,14 @@ fn candidate_inputs(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<(Vec<f
         .map_err(|_| PyTypeError::new_err("the inputs must be a float array"))?;
     match *array.shape() {
         [candidates, steps, 2] if candidates >= 1 && steps >= 1 => {
-            let values = array
+            // One pass from NumPy's buffer to the inputs, no intermediate copy.
+            let inputs = array
                 .as_slice()
                 .map_err(|e| PyTypeError::new_err(e.to_string()))?
-                .to_vec();
-            Ok((values, [candidates, steps]))
+                .chunks_exact(2)
+                .map(|v| kind([v[0], v[1]]))
+                .collect();
+            Ok((inputs, [candidates, steps]))
         }
         ref other => {
             let dims: Vec<String> = other.iter().map(usize::to_string).collect();
@@ -291,8 +298,7 @@ impl PyStepper {
                      of [tau_left, tau_right] (N·m) or [v_q, omega_q] (m/s, rad/s)",
                 )),
             };
-        let (values, [candidates, steps]) = candidate_inputs(py, values)?;
-        let inputs: Vec<Input> = values.chunks(2).map(|v| kind([v[0], v[1]])).collect();
+        let (inputs, [candidates, steps]) = candidate_inputs(py, values, kind)?;
         let initial = match state {
             Some(s) => floats(s, "state")?,
             None => self.stepper.state().to_vec(),
