@@ -285,7 +285,8 @@ class Stepper:
         threads: int | None = None,
     ) -> tuple[_FloatArray, _FloatArray]:
         """(t (K+1,), states (B, K+1, n)) of B candidates, inputs (B, K, 2) held a step each
-        (torques on one fixed-caster trailer: two candidates at a time in SIMD lanes)."""
+        (torques on one trailer: four candidates at a time in SIMD lanes with AVX2, two on
+        fixed casters without)."""
     def sensitivities(
         self,
         keys: list[str],

@@ -280,11 +280,12 @@ impl Stepper {
     /// With the `parallel` feature the candidates run on the current rayon pool. Each candidate
     /// starts from a copy of the stepper's inner-loop memory, as [`Stepper::rollout`] does, and
     /// is bit-identical to [`Stepper::step`] applied input by input from `initial_state`, on any
-    /// number of threads. `cancel` is read before each candidate (or pair of candidates): once
-    /// it is set the call returns [`Error::Interrupted`].
+    /// number of threads. `cancel` is read before each candidate (or group of candidates in
+    /// lanes): once it is set the call returns [`Error::Interrupted`].
     ///
-    /// Torque candidates of a one-trailer fixed-caster vehicle (paper or exact dynamics) are
-    /// rolled out two at a time in SIMD lanes ([`crate::lanes`]), with the same bits.
+    /// Torque candidates of a one-trailer vehicle (paper or exact dynamics) are rolled out in
+    /// SIMD lanes ([`crate::lanes`]), with the same bits: four at a time where the CPU has AVX2
+    /// (detected at run time), else two at a time on fixed casters (four casters: scalar).
     pub fn rollouts(
         &self,
         initial_state: &[f64],
