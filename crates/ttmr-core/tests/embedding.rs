@@ -787,6 +787,19 @@ fn rollouts_equal_stepping(
         assert_eq!(failed, vec![blown]);
         assert_eq!(bits(&again), bits(&states), "{threads} threads");
     }
+    // A reused buffer, longer or shorter than needed and holding stale values, ends the same.
+    for stale_len in [states.len() + 17, states.len() / 3] {
+        let mut reused = vec![7.5; stale_len];
+        let failed = stepper
+            .rollouts(initial, inputs, steps, &never, &mut reused)
+            .unwrap();
+        assert_eq!(failed, vec![blown]);
+        assert_eq!(
+            bits(&reused),
+            bits(&states),
+            "a reused buffer of {stale_len}"
+        );
+    }
     states
 }
 

@@ -312,8 +312,15 @@ impl Stepper {
             }
         }
         let dim = self.model.layout().len();
-        states.clear();
-        states.resize(inputs.len() / steps * (steps + 1) * dim, f64::NAN);
+        let len = inputs.len() / steps * (steps + 1) * dim;
+        // The candidates' threads fill their own rows (NaN first: where a failed candidate
+        // stays), so a new buffer is first touched in parallel, not by this thread: it comes
+        // zeroed from the allocator (pages mapped as they are written).
+        if states.capacity() < len {
+            *states = vec![0.0; len];
+        } else {
+            states.resize(len, 0.0);
+        }
         with_sizes(
             self.model.layout(),
             Candidates {
@@ -595,6 +602,7 @@ impl SizedCall for Candidates<'_> {
         let lanes = RolloutLanes::for_model(&stepper.model);
         let width = lanes.as_ref().map_or(1, RolloutLanes::width);
         let group = |(inputs, rows_of): (&[Input], &mut [f64])| -> Result<Vec<bool>> {
+            rows_of.fill(f64::NAN);
             let torques = inputs.iter().all(|i| matches!(i, Input::Torque(_)));
             match &lanes {
                 Some(lanes) if torques && inputs.len() == width * steps => {
