@@ -4,30 +4,41 @@ use nalgebra::SVector;
 
 use crate::scalar::Real;
 
-/// One classic RK4 step of `y' = f(t, y)` from `(t, y)` by `h`, with `f` written as
-/// `|t, y| expression`: the body of [`rk4_step`], and of kernels that must have the right-hand
-/// side compiled inside them, where a closure would stay a function of its own (a
+/// One classic RK4 step of `y' = f(t, y)` with `f` written as `|t, y| expression`: the body of
+/// [`rk4_step`], [`rk4_step_from`] and [`rk4_stages`], and of kernels that must have the
+/// right-hand side compiled inside them, where a closure would stay a function of its own (a
 /// `#[target_feature]` kernel does not pass its instructions on to a closure it calls: the AVX2
-/// rollouts of `crate::stepper`). The four stages are one loop, so the expression is expanded
-/// once; the values are [`rk4_step_from`]'s after k1 = f(t, y), bit for bit.
+/// rollouts of `crate::stepper`). The stages are one loop, so the expression is expanded once.
+///
+/// `rk4!(|t, y| f, t, y, h)`: a step of `h` from `(t, y)`.
+/// `rk4!(|t, y| f, first, [t, t + h/2, t + h], y, [h/2, h, h/6])`: the general form, the step's
+/// constants in the scalar (lanes take steps of their own length) and the first stage given
+/// (`Some(k1)`) or evaluated at `t` (`None`).
 macro_rules! rk4 {
     (|$time:ident, $at:ident| $f:expr, $t:expr, $y:expr, $h:expr) => {{
         let (t, y, h): (f64, &SVector<_, _>, f64) = ($t, $y, $h);
         let half = 0.5 * h;
         let lift = $crate::integrate::rk4::scalar_like;
-        let [half_step, step, sixth] = [lift(y, half), lift(y, h), lift(y, h / 6.0)];
-        let mut k = [SVector::zeros(); 4];
-        for stage in 0..4 {
+        let steps = [lift(y, half), lift(y, h), lift(y, h / 6.0)];
+        rk4!(|$time, $at| $f, None, [t, t + half, t + h], y, steps)
+    }};
+    (|$time:ident, $at:ident| $f:expr, $first:expr, $times:expr, $y:expr, $steps:expr) => {{
+        let first: Option<SVector<_, _>> = $first;
+        let [t, t_half, t_full]: [f64; 3] = $times;
+        let y: &SVector<_, _> = $y;
+        let [half, step, sixth] = $steps;
+        let mut k = [first.unwrap_or_else(SVector::zeros); 4];
+        for stage in usize::from(first.is_some())..4 {
             let ($time, $at) = match stage {
                 0 => (t, *y),
-                1 => (t + half, y + k[0] * half_step),
-                2 => (t + half, y + k[1] * half_step),
-                _ => (t + h, y + k[2] * step),
+                1 => (t_half, y + k[0] * half),
+                2 => (t_half, y + k[1] * half),
+                _ => (t_full, y + k[2] * step),
             };
             let $at = &$at;
             k[stage] = $f;
         }
-        y + (k[0] + (k[1] + k[2]) * lift(y, 2.0) + k[3]) * sixth
+        y + (k[0] + (k[1] + k[2]) * $crate::integrate::rk4::scalar_like(y, 2.0) + k[3]) * sixth
     }};
 }
 pub(crate) use rk4;
@@ -85,9 +96,11 @@ pub(crate) fn rk4_stages<const N: usize, S: Real, F>(
 where
     F: FnMut(f64, &SVector<S, N>) -> SVector<S, N>,
 {
-    let k1 = *k1;
-    let k2 = f(t_half, &(y + k1 * half));
-    let k3 = f(t_half, &(y + k2 * half));
-    let k4 = f(t_full, &(y + k3 * h));
-    y + (k1 + (k2 + k3) * S::from(2.0) + k4) * sixth
+    rk4!(
+        |time, at| f(time, at),
+        Some(*k1),
+        [t_half, t_half, t_full],
+        y,
+        [half, h, sixth]
+    )
 }

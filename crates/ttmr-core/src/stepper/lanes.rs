@@ -7,8 +7,9 @@
 //! The AVX2 kernel is the same generic code as the two-lane one, compiled a second time inside
 //! a `#[target_feature(enable = "avx2")]` function: the RK4 step (`integrate::rk4::rk4!`, the
 //! body of `rk4_step`) and [`Model::state_derivative`]'s one-trailer path are expanded and
-//! inlined into it, so the model runs there with AVX2 instructions. Lane operations stay IEEE-754 operations of their lane (AVX2 adds no
-//! fused multiply-add; the compiler never contracts), so both kernels give the scalar bits.
+//! inlined into it, so the model runs there with AVX2 instructions. Lane operations stay
+//! IEEE-754 operations of their lane (AVX2 adds no fused multiply-add; the compiler never
+//! contracts), so both kernels give the scalar bits.
 
 use nalgebra::SVector;
 
@@ -162,10 +163,12 @@ fn lane_rollouts<const N: usize, const L: usize>(
                 continue;
             }
             let next = lane(&state, c);
+            let at = c * per_candidate + (k + 1) * dim;
             if next.as_slice()[..dim].iter().all(|v| v.is_finite()) {
-                let at = c * per_candidate + (k + 1) * dim;
                 rows[at..at + dim].copy_from_slice(&next.as_slice()[..dim]);
             } else {
+                // NaN from the failed step on.
+                rows[at..(c + 1) * per_candidate].fill(f64::NAN);
                 *failed = true;
             }
         }

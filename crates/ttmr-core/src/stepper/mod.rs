@@ -313,9 +313,9 @@ impl Stepper {
         }
         let dim = self.model.layout().len();
         let len = inputs.len() / steps * (steps + 1) * dim;
-        // The candidates' threads fill their own rows (NaN first: where a failed candidate
-        // stays), so a new buffer is first touched in parallel, not by this thread: it comes
-        // zeroed from the allocator (pages mapped as they are written).
+        // The candidates' threads write their own rows (a failed candidate's NaN from its
+        // failure on), each once, so a new buffer is first touched in parallel, not by this
+        // thread: it comes zeroed from the allocator (pages mapped as they are written).
         if states.capacity() < len {
             *states = vec![0.0; len];
         } else {
@@ -591,7 +591,11 @@ impl SizedCall for Candidates<'_> {
             );
             match rolled {
                 Ok(()) => Ok(false),
-                Err(Error::Simulation { .. }) => Ok(true),
+                Err(Error::Simulation { .. }) => {
+                    // NaN from the failed step on.
+                    rows[(k + 1) * dim..].fill(f64::NAN);
+                    Ok(true)
+                }
                 Err(e) => Err(e),
             }
         };
@@ -602,7 +606,6 @@ impl SizedCall for Candidates<'_> {
         let lanes = RolloutLanes::for_model(&stepper.model);
         let width = lanes.as_ref().map_or(1, RolloutLanes::width);
         let group = |(inputs, rows_of): (&[Input], &mut [f64])| -> Result<Vec<bool>> {
-            rows_of.fill(f64::NAN);
             let torques = inputs.iter().all(|i| matches!(i, Input::Torque(_)));
             match &lanes {
                 Some(lanes) if torques && inputs.len() == width * steps => {
