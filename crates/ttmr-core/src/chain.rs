@@ -209,6 +209,45 @@ fn robot_position<const N: usize, S: Real>(
     )
 }
 
+/// World positions of the robot's q and of every trailer's n (zero past the last) at `state`
+/// (eq 4's positions alone): the positions of [`chain_motion`], bit for bit (the same
+/// operations), without the velocities and Jacobians.
+pub(crate) fn chain_positions<const N: usize>(
+    geometry: &ChainGeometry<f64>,
+    layout: &StateLayout,
+    state: &SVector<f64, N>,
+) -> (Vector2<f64>, [Vector2<f64>; MAX_TRAILERS]) {
+    // `Real::sin_cos` (crate::trig) as the walk takes it, not `f64::sin_cos`.
+    let robot_heading = Real::sin_cos(state[THETA_Q]);
+    let first_heading = Real::sin_cos(state[layout.theta_trailer(0)]);
+    let r_qp = geometry.robot_hitch_offset;
+    let q = robot_position(
+        geometry.hitch_to_axle[0],
+        r_qp,
+        state,
+        first_heading,
+        robot_heading,
+    );
+    let mut trailers = [Vector2::zeros(); MAX_TRAILERS];
+    let (mut previous, mut previous_heading) = (q, Vector2::new(robot_heading.1, robot_heading.0));
+    let mut hitch_back = r_qp;
+    for i in 0..layout.trailers {
+        let (s, c) = if i == 0 {
+            first_heading
+        } else {
+            Real::sin_cos(state[layout.theta_trailer(i)])
+        };
+        let e = Vector2::new(c, s);
+        let hitch_position = previous - previous_heading * hitch_back;
+        trailers[i] = hitch_position - e * geometry.hitch_to_axle[i];
+        (previous, previous_heading) = (trailers[i], e);
+        if i + 1 < layout.trailers {
+            hitch_back = geometry.hitch_offsets[i + 1];
+        }
+    }
+    (q, trailers)
+}
+
 /// Propagates positions, velocities, Jacobians and bias accelerations from the robot down the
 /// chain, for generalized speeds `speeds` (eq 4 generalized to chains and free trailers).
 pub(crate) fn chain_motion<const U: usize, const N: usize, P: Copy, S: Real + From<P>>(
@@ -247,4 +286,60 @@ pub(crate) fn chain_motion<const U: usize, const N: usize, P: Copy, S: Real + Fr
         }
     }
     ChainMotion { robot, trailers }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Dynamics, Model, Swivel};
+    use crate::state::State;
+    use crate::vehicle::{Layout, Trailer, Vehicle};
+
+    #[test]
+    fn chain_positions_are_the_chain_walks_positions_bit_for_bit() {
+        // One to three trailers of mixed wheel arrangements and lengths, at states of large
+        // hitch angles and headings beyond ±π.
+        let layouts = [
+            Layout::FixedCasters,
+            Layout::FourCastersFree,
+            Layout::FourCasters,
+        ];
+        for trailers in 1..=3 {
+            let mut vehicle = Vehicle::paper(layouts[0]);
+            for (i, layout) in layouts.iter().enumerate().take(trailers).skip(1) {
+                let mut trailer = Trailer::paper(*layout);
+                trailer.hitch_to_axle *= 1.0 + 0.3 * i as f64;
+                trailer.hitch_offset = 0.1 * i as f64;
+                vehicle.trailers.push(trailer);
+            }
+            let model = Model::new(vehicle.clone(), Dynamics::Exact, Swivel::default())
+                .expect("a valid chain");
+            let layout = model.layout();
+            let geometry = ChainGeometry::of(&vehicle);
+            for k in 0..50 {
+                let mut state = State::zeros();
+                for (i, v) in state.as_mut_slice()[..layout.len()].iter_mut().enumerate() {
+                    *v = 4.0 * ((k * 7 + i * 3) as f64 * 0.61).sin() + 0.1 * k as f64;
+                }
+                let speeds = SVector::<f64, 6>::zeros();
+                let walk = chain_motion::<6, { crate::state::STATE_CAPACITY }, f64, f64>(
+                    &geometry, layout, &state, &speeds,
+                );
+                let (robot, trailers) = chain_positions(&geometry, layout, &state);
+                let bits = |v: &Vector2<f64>| [v.x.to_bits(), v.y.to_bits()];
+                assert_eq!(
+                    bits(&robot),
+                    bits(&walk.robot.position),
+                    "{trailers:?}, {k}"
+                );
+                for (i, frame) in walk.trailers.iter().enumerate() {
+                    assert_eq!(
+                        bits(&trailers[i]),
+                        bits(&frame.position),
+                        "trailer {i}, {k}"
+                    );
+                }
+            }
+        }
+    }
 }

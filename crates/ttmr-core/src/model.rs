@@ -16,7 +16,7 @@
 use nalgebra::{RowSVector, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::chain::{chain_motion, ChainGeometry, FrameMotion, PointMotion};
+use crate::chain::{chain_motion, chain_positions, ChainGeometry, FrameMotion, PointMotion};
 use crate::error::{Error, Result};
 use crate::scalar::Real;
 use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
@@ -31,6 +31,9 @@ mod single;
 pub use analysis::Terms;
 pub use derivatives::Jacobians;
 pub(crate) use derivatives::{input_seed, seeded, state_seed, with_dual_sizes, DualSizedCall};
+#[cfg(test)]
+pub(crate) use lanes::has_avx2;
+pub(crate) use lanes::LaneModel;
 pub use parameters::{
     parameter_keys, parameter_value, parse_parameter, with_parameter_values, ParameterKey,
 };
@@ -303,18 +306,12 @@ impl Model {
     }
 
     /// World positions of the robot's q and of every trailer's n (zero past the last) at a
-    /// state, from one chain walk at the run's sizes (eq 4; no allocation).
+    /// state, from one walk down the chain's positions (eq 4; no allocation).
     pub(crate) fn body_positions<const U: usize, const N: usize>(
         &self,
         state: &SVector<f64, N>,
     ) -> (Vector2<f64>, [Vector2<f64>; MAX_TRAILERS]) {
-        // Positions only: they do not depend on the speeds.
-        let speeds = SVector::<f64, U>::zeros();
-        let chain = chain_motion::<U, N, f64, f64>(&self.geometry, &self.layout, state, &speeds);
-        (
-            chain.robot.position,
-            chain.trailers.map(|frame| frame.position),
-        )
+        chain_positions(&self.geometry, &self.layout, state)
     }
 }
 
@@ -613,6 +610,17 @@ impl<P: Real> Model<P> {
     /// path where it applies, else the walk down the chain.
     #[inline]
     pub(crate) fn evaluate<const U: usize, const N: usize, S: Real + From<P>>(
+        &self,
+        state: &SVector<S, N>,
+        input: &Vector2<S>,
+    ) -> Evaluation<U, S> {
+        self.evaluate_inlined(state, input)
+    }
+
+    /// [`Model::evaluate`], always inlined into its caller (the one-trailer hot path too), like
+    /// [`Model::state_derivative_inlined`]: for SIMD kernels compiled with AVX2.
+    #[inline(always)]
+    pub(crate) fn evaluate_inlined<const U: usize, const N: usize, S: Real + From<P>>(
         &self,
         state: &SVector<S, N>,
         input: &Vector2<S>,

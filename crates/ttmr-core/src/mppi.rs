@@ -24,20 +24,28 @@
 //! The noise of sample k in cycle c is a counter-based stream of (seed, c, k), and the weighted
 //! mean is summed in sample order: a cycle is bit-identical on every machine and for any number
 //! of threads. With the `parallel` feature the samples are rolled out on the current rayon pool.
+//!
+//! A dynamic model of one trailer rolls its samples out in groups through SIMD lanes
+//! ([`crate::lanes`]): four AVX2 lanes where the CPU has AVX2 (fixed or four casters), two SSE2
+//! lanes on fixed casters otherwise. The model's evaluations, the computed-torque inner loop and
+//! the RK4 stages run in lanes; each sample's noise, saturation and cost stay scalar. Each lane
+//! is its sample's scalar rollout bit for bit, so a cycle's result does not depend on the CPU.
 
 use nalgebra::{SVector, Vector2};
 
-use crate::control::{Command, Controller, Schedule};
+use crate::control::{Command, Controller, InnerLoop, Schedule};
 use crate::error::{Error, Result};
 use crate::footprint::{
     overlaps, robot_outline, robot_reach, trailer_outline, trailer_reach, ConvexPolygon,
 };
 use crate::geometry::Bounds;
-use crate::model::Model;
+use crate::integrate::rk4::rk4;
+use crate::lanes::{lane, pack, Lanes};
+use crate::model::{LaneModel, Model};
 use crate::random::{mix, Stream, GOLDEN_GAMMA};
 use crate::reference::{wrap, Reference, ReferenceSample};
 use crate::state::{with_sizes, SizedCall, State, THETA_Q};
-use crate::tick::{tick, Drive, Plant};
+use crate::tick::{decide_observed, tick, Drive, Plant};
 
 /// Sampling, horizon and cost weights of a [`Planner`] (`[control] type = "mppi"`,
 /// docs/mppi.md).
@@ -228,6 +236,8 @@ pub struct Planner {
     targets: Vec<ReferenceSample>,
     /// Cycles planned.
     cycle: u64,
+    /// The model in lanes the samples are rolled out through, where lanes pay on this CPU.
+    lanes: Option<LaneModel>,
 }
 
 impl Planner {
@@ -265,6 +275,7 @@ impl Planner {
             .chain(vehicle.trailers.iter().map(trailer_reach))
             .collect();
         Ok(Planner {
+            lanes: LaneModel::for_model(&model),
             nominal: vec![Vector2::zeros(); steps],
             noise: vec![Vector2::zeros(); steps * settings.samples],
             costs: vec![0.0; settings.samples],
@@ -365,24 +376,29 @@ impl SizedCall for Cycle<'_> {
             cycle: planner.cycle,
             t,
         };
-        let work = |(k, (cost, noise)): (usize, (&mut f64, &mut [Vector2<f64>]))| {
-            *cost = scope.sample::<U, N>(k, &y, noise);
+        // Groups of samples in lanes (each lane its sample's scalar rollout bit for bit), or
+        // one sample at a time.
+        let lanes = planner.lanes.as_ref();
+        let width = lanes.map_or(1, LaneModel::width);
+        let work = |(g, (costs, noise)): (usize, (&mut [f64], &mut [Vector2<f64>]))| match lanes {
+            Some(lanes) => scope.group::<U, N>(lanes, g * width, &y, noise, costs),
+            None => costs[0] = scope.sample::<U, N>(g, &y, noise),
         };
         #[cfg(feature = "parallel")]
         {
             use rayon::prelude::*;
             planner
                 .costs
-                .par_iter_mut()
-                .zip(planner.noise.par_chunks_mut(steps))
+                .par_chunks_mut(width)
+                .zip(planner.noise.par_chunks_mut(width * steps))
                 .enumerate()
                 .for_each(work);
         }
         #[cfg(not(feature = "parallel"))]
         planner
             .costs
-            .iter_mut()
-            .zip(planner.noise.chunks_mut(steps))
+            .chunks_mut(width)
+            .zip(planner.noise.chunks_mut(width * steps))
             .enumerate()
             .for_each(work);
         // Weights relative to the best sample, summed in sample order.
@@ -423,6 +439,20 @@ struct Rollouts<'a> {
     t: f64,
 }
 
+/// A sample's noise stream, its last command and its cost so far.
+struct Sample {
+    /// The noise stream of (seed, cycle, sample).
+    stream: Stream,
+    /// The correlated standard-normal noise of the last planning step.
+    colored: [f64; 2],
+    /// The command of the last planning step (at the first: the command applied last).
+    previous: Vector2<f64>,
+    /// The controller the sample rolls out through (its own PI memory).
+    controller: Controller,
+    /// S so far.
+    cost: f64,
+}
+
 impl Rollouts<'_> {
     /// Sample `k`: draws its noise into `noise` (as applied: after saturation), rolls it out
     /// from `y` and returns its cost S (∞ if the rollout failed).
@@ -432,47 +462,19 @@ impl Rollouts<'_> {
         y: &SVector<f64, N>,
         noise: &mut [Vector2<f64>],
     ) -> f64 {
-        let settings = self.settings;
-        let step = settings.step;
-        let sigma = settings.noise;
-        let mut stream = Stream::new(mix(settings
-            .seed
-            .wrapping_add(mix(self.cycle.wrapping_mul(GOLDEN_GAMMA)))
-            .wrapping_add(k as u64)));
-        let mut controller = self.controller.clone();
+        let step = self.settings.step;
         let plant = Plant {
             model: self.model,
             controller_model: None,
         };
-        let inverse_variance = sigma.map(|s| if s > 0.0 { 1.0 / (s * s) } else { 0.0 });
+        let mut sample = self.start(k);
         let mut state = *y;
-        let mut cost = 0.0;
-        let mut previous = self.applied;
-        let [r_v, r_w] = settings.smoothing;
-        let rho = settings.correlation;
-        let fresh = (1.0 - rho * rho).sqrt();
-        let mut colored = [0.0, 0.0];
-        let steps = noise.len();
-        for (j, (e, nominal)) in noise.iter_mut().zip(self.nominal).enumerate() {
-            if k != 0 {
-                let [a, b] = stream.normal_pair(1.0);
-                // The first step's noise is drawn at the stationary variance.
-                let (keep, new) = if j == 0 { (0.0, 1.0) } else { (rho, fresh) };
-                colored = [keep * colored[0] + new * a, keep * colored[1] + new * b];
-            }
-            let wanted = nominal + Vector2::new(colored[0] * sigma[0], colored[1] * sigma[1]);
-            let command = controller.saturate(wanted);
-            *e = command - nominal;
-            let change = command - previous;
-            cost += r_v * change[0] * change[0] + r_w * change[1] * change[1];
-            previous = command;
-            cost += settings.temperature
-                * (nominal[0] * inverse_variance[0] * e[0]
-                    + nominal[1] * inverse_variance[1] * e[1]);
+        for (j, e) in noise.iter_mut().enumerate() {
+            let command = self.command(&mut sample, k, j, e);
             let t = self.t + j as f64 * step;
             let Ok((_, next)) = tick::<U, N, f64, f64>(
                 plant,
-                &mut controller,
+                &mut sample.controller,
                 Drive::Input {
                     torque: false,
                     values: command,
@@ -484,13 +486,228 @@ impl Rollouts<'_> {
                 return f64::INFINITY;
             };
             state = next;
-            let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], &state);
-            cost += step * (tracking + penalty);
-            if j + 1 == steps {
-                cost += settings.terminal * tracking;
+            self.reached::<U, N>(&mut sample, j, &state);
+        }
+        sample.cost
+    }
+
+    /// Samples `first`, `first + 1`, … (one per entry of `costs`, at most the lanes' width)
+    /// through `lanes`: their costs into `costs` and their noise into `noise` (`steps` per
+    /// sample, sample-major), each equal to [`Rollouts::sample`]'s bit for bit.
+    fn group<const U: usize, const N: usize>(
+        &self,
+        lanes: &LaneModel,
+        first: usize,
+        y: &SVector<f64, N>,
+        noise: &mut [Vector2<f64>],
+        costs: &mut [f64],
+    ) {
+        match lanes {
+            LaneModel::Pairs(model) => self.lane_group::<U, N, 2>(model, first, y, noise, costs),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Quads` is only built when the CPU has AVX2 (`LaneModel::for_model`).
+            LaneModel::Quads(model) => unsafe {
+                self.lane_group_avx2::<U, N>(model, first, y, noise, costs)
+            },
+        }
+    }
+
+    /// [`Rollouts::lane_group`] of four lanes compiled with AVX2: the model's evaluation and
+    /// right-hand side are inlined into it, so they run on 256-bit registers.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn lane_group_avx2<const U: usize, const N: usize>(
+        &self,
+        lane_model: &Model<Lanes<4>>,
+        first: usize,
+        y: &SVector<f64, N>,
+        noise: &mut [Vector2<f64>],
+        costs: &mut [f64],
+    ) {
+        self.lane_group::<U, N, 4>(lane_model, first, y, noise, costs)
+    }
+
+    /// Up to L samples through `lane_model` (L copies of the planner's model), see
+    /// [`Rollouts::group`]. Each planning step does what [`tick`] does, in lanes where it can:
+    /// the plant of every lane observed at once ([`Model::evaluate`] in lanes); each sample's
+    /// noise, command and saturation in its own scalar; the inner loop in lanes (per lane the
+    /// scalar operations: its solve is lane by lane), or for PI, whose anti-windup branches,
+    /// [`decide_observed`] per sample; the RK4 stages two to four in lanes; then each sample's
+    /// state cost. A lane whose sample failed, or that has no sample (the last group), is held
+    /// at its last state and does no scalar work. (One difference from the scalar tick, where
+    /// the mass matrix is not positive definite, which only a non-finite state of a valid
+    /// vehicle gives: there the scalar computed-torque loop solves for zero acceleration and
+    /// the lanes for NaN; the step's state is non-finite either way, and the sample fails.)
+    /// Always inlined, so that [`Rollouts::lane_group_avx2`] compiles the lane code with AVX2.
+    #[inline(always)]
+    fn lane_group<const U: usize, const N: usize, const L: usize>(
+        &self,
+        lane_model: &Model<Lanes<L>>,
+        first: usize,
+        y: &SVector<f64, N>,
+        noise: &mut [Vector2<f64>],
+        costs: &mut [f64],
+    ) {
+        let step = self.settings.step;
+        let steps = self.nominal.len();
+        let count = costs.len();
+        let layout = self.model.layout();
+        let dim = layout.len();
+        let plant = Plant {
+            model: self.model,
+            controller_model: None,
+        };
+        let mut samples: [Option<Sample>; L] =
+            std::array::from_fn(|c| (c < count).then(|| self.start(first + c)));
+        let mut states = [*y; L];
+        let mut first_stages = [SVector::<f64, N>::zeros(); L];
+        let mut inputs = [Vector2::<f64>::zeros(); L];
+        let mut velocities = [Vector2::<f64>::zeros(); L];
+        // Computed torque (and ideal) keep no memory: the inner loop runs in lanes. PI's
+        // anti-windup branches on each wheel's torque: it stays in each sample's scalar.
+        let inner_in_lanes = self.controller.inner.kind != InnerLoop::Pi;
+        let mut lane_controller = self.controller.lift::<Lanes<L>>();
+        let mut packed = y.map(Lanes::splat);
+        let half = 0.5 * step;
+        let constants = [half, step, step / 6.0].map(Lanes::splat);
+        for j in 0..steps {
+            let t = self.t + j as f64 * step;
+            let observed =
+                lane_model.evaluate_inlined::<U, N, Lanes<L>>(&packed, &Vector2::zeros());
+            for (c, sample) in samples.iter_mut().enumerate() {
+                let Some(sample) = sample else { continue };
+                let command = self.command(sample, first + c, j, &mut noise[c * steps + j]);
+                if inner_in_lanes {
+                    // What `decide_observed` does first.
+                    velocities[c] = sample.controller.saturate(command);
+                    continue;
+                }
+                let decision = decide_observed::<U, N, f64, f64>(
+                    plant,
+                    &mut sample.controller,
+                    Drive::Input {
+                        torque: false,
+                        values: command,
+                    },
+                    None,
+                    t,
+                    &states[c],
+                    observed.lane(c, layout),
+                );
+                first_stages[c] = decision.derivative;
+                inputs[c] = decision.input;
+            }
+            // The rest of `decide_observed` for a dynamic plant without disturbance: the
+            // torques of the inner loop are the input, and the observation the first stage.
+            let (input, first_stage) = if inner_in_lanes {
+                let torque = lane_controller.inner_loop::<U>(
+                    pack(&velocities),
+                    &observed.speeds,
+                    &observed.terms,
+                );
+                (torque, lane_model.derivative_of(&observed, &torque))
+            } else {
+                (pack(&inputs), pack(&first_stages))
+            };
+            // `rk4!`, as `rk4_step_from` takes the tick's step: the model expanded here.
+            let next = rk4!(
+                |_time, at| lane_model.state_derivative_inlined(at, &input),
+                Some(first_stage),
+                [t, t + half, t + step],
+                &packed,
+                constants
+            );
+            for (c, slot) in samples.iter_mut().enumerate() {
+                let Some(sample) = slot else { continue };
+                let state = lane(&next, c);
+                if state.as_slice()[..dim].iter().all(|v| v.is_finite()) {
+                    self.reached::<U, N>(sample, j, &state);
+                    states[c] = state;
+                } else {
+                    // The tick's error: the sample failed, its cost ∞.
+                    costs[c] = f64::INFINITY;
+                    *slot = None;
+                }
+            }
+            packed = pack(&states);
+        }
+        for (cost, sample) in costs.iter_mut().zip(samples) {
+            if let Some(sample) = sample {
+                *cost = sample.cost;
             }
         }
-        cost
+    }
+
+    /// Sample `k`'s stream and memory before its first planning step.
+    fn start(&self, k: usize) -> Sample {
+        let stream = Stream::new(mix(self
+            .settings
+            .seed
+            .wrapping_add(mix(self.cycle.wrapping_mul(GOLDEN_GAMMA)))
+            .wrapping_add(k as u64)));
+        Sample {
+            stream,
+            colored: [0.0, 0.0],
+            previous: self.applied,
+            controller: self.controller.clone(),
+            cost: 0.0,
+        }
+    }
+
+    /// The command of sample `k` at planning step `j`: its noise drawn (into `e`, as applied:
+    /// after saturation; none for sample 0), the smoothing and control costs of the step added.
+    fn command(
+        &self,
+        sample: &mut Sample,
+        k: usize,
+        j: usize,
+        e: &mut Vector2<f64>,
+    ) -> Vector2<f64> {
+        let settings = self.settings;
+        let sigma = settings.noise;
+        let nominal = self.nominal[j];
+        if k != 0 {
+            let rho = settings.correlation;
+            let [a, b] = sample.stream.normal_pair(1.0);
+            // The first step's noise is drawn at the stationary variance.
+            let (keep, new) = if j == 0 {
+                (0.0, 1.0)
+            } else {
+                (rho, (1.0 - rho * rho).sqrt())
+            };
+            let colored = &mut sample.colored;
+            *colored = [keep * colored[0] + new * a, keep * colored[1] + new * b];
+        }
+        let colored = sample.colored;
+        let wanted = nominal + Vector2::new(colored[0] * sigma[0], colored[1] * sigma[1]);
+        let command = sample.controller.saturate(wanted);
+        *e = command - nominal;
+        let change = command - sample.previous;
+        let [r_v, r_w] = settings.smoothing;
+        sample.cost += r_v * change[0] * change[0] + r_w * change[1] * change[1];
+        sample.previous = command;
+        let inverse_variance = sigma.map(|s| if s > 0.0 { 1.0 / (s * s) } else { 0.0 });
+        sample.cost += settings.temperature
+            * (nominal[0] * inverse_variance[0] * e[0] + nominal[1] * inverse_variance[1] * e[1]);
+        command
+    }
+
+    /// Adds the cost of `state`, reached at the end of planning step `j`.
+    fn reached<const U: usize, const N: usize>(
+        &self,
+        sample: &mut Sample,
+        j: usize,
+        state: &SVector<f64, N>,
+    ) {
+        let settings = self.settings;
+        let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], state);
+        sample.cost += settings.step * (tracking + penalty);
+        if j + 1 == self.targets.len() {
+            sample.cost += settings.terminal * tracking;
+        }
     }
 
     /// The tracking cost against the reference sample `r` and the penalties (hitch, collision)
@@ -569,5 +786,119 @@ impl Rollouts<'_> {
             o.bounds.overlaps(&bounds)
                 && ConvexPolygon::hull(corners).is_some_and(|h| overlaps(&h, &o.polygon, &o.bounds))
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::has_avx2;
+    use crate::{Scenario, Simulation};
+
+    /// A planner of `samples` samples at `step` for the bundled scenario `name` (with
+    /// `fixed`: the paper's fixed-caster vehicle and dynamics instead of its own), its
+    /// controller changed by `adjust`, and the scenario's initial state.
+    fn planner(
+        name: &str,
+        fixed: bool,
+        samples: usize,
+        step: f64,
+        adjust: impl Fn(&mut Controller),
+    ) -> (Planner, Vec<f64>) {
+        let path = format!("{}/../../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        let mut text = std::fs::read_to_string(path).expect("bundled scenario");
+        if fixed {
+            text = text
+                .replace("\"paper-four-casters\"", "\"paper-fixed-casters\"")
+                .replace("dynamics = \"exact\"", "dynamics = \"paper\"");
+        }
+        let scenario = Scenario::from_toml_str(&text).expect("parses");
+        let simulation = Simulation::new(&scenario).expect("resolves");
+        let resolved = simulation.resolved();
+        let mut settings = resolved.planner.clone().expect("an mppi scenario");
+        (settings.samples, settings.step, settings.horizon) = (samples, step, 1.0);
+        let mut controller = resolved.controller.clone();
+        adjust(&mut controller);
+        let planner = Planner::new(
+            resolved.controller_model.clone(),
+            &controller,
+            resolved.reference.clone().expect("a reference"),
+            settings,
+        )
+        .expect("planner");
+        (planner, simulation.initial_state().to_vec())
+    }
+
+    /// Three cycles of `planner` rolled out through `lanes` (`None`: sample by sample): the
+    /// bits of the commands, the costs of every cycle, the nominal sequence and the noise.
+    fn cycles(planner: &Planner, lanes: Option<LaneModel>, state: &[f64]) -> Vec<u64> {
+        let mut planner = planner.clone();
+        planner.lanes = lanes;
+        let mut bits = Vec::new();
+        for cycle in 0..3 {
+            let command = planner
+                .plan(1.0 + 0.05 * cycle as f64, state)
+                .expect("plans");
+            bits.extend(command.iter().map(|v| v.to_bits()));
+            bits.extend(planner.costs.iter().map(|v| v.to_bits()));
+        }
+        let vectors = planner.nominal.iter().chain(&planner.noise);
+        bits.extend(vectors.flat_map(|u| [u.x.to_bits(), u.y.to_bits()]));
+        bits
+    }
+
+    #[test]
+    fn samples_in_lanes_are_the_scalar_samples_bit_for_bit() {
+        // 11 samples: groups of two and four each meet a full group and a short last one. The
+        // dock and the sharp turns (exact model, four casters, computed torque), the sharp
+        // turns on the paper's fixed-caster vehicle, and PI (the controller's memory is per
+        // lane).
+        // Last, a computed-torque loop too fast for the planning step (150 1/s, no torque
+        // limit): RK4 is unstable there, and samples 1–10 blow up beside sample 0 (the nominal
+        // sequence, no noise), which survives the horizon.
+        let pi = |c: &mut Controller| c.inner.kind = InnerLoop::Pi;
+        let keep = |_: &mut Controller| {};
+        let unstable = |c: &mut Controller| {
+            (c.inner.bandwidth, c.inner.max_torque) = (150.0, 1e300);
+        };
+        type Adjust<'a> = &'a dyn Fn(&mut Controller);
+        let cases: [(&str, bool, Adjust); 5] = [
+            ("mppi-reverse-parking", false, &keep),
+            ("mppi-reverse-parking", false, &pi),
+            ("mppi-sharp-turns", false, &keep),
+            ("mppi-sharp-turns", true, &pi),
+            ("mppi-sharp-turns", true, &unstable),
+        ];
+        for (case, (name, fixed, adjust)) in cases.into_iter().enumerate() {
+            let (planner, state) = planner(name, fixed, 11, 0.02, adjust);
+            let name = format!("{name} (fixed: {fixed})");
+            let mut once = planner.clone();
+            once.lanes = None;
+            once.plan(1.0, &state).expect("plans");
+            let failed: Vec<bool> = once.costs.iter().map(|c| !c.is_finite()).collect();
+            let expected: Vec<bool> = (0..11).map(|k| case == 4 && k > 0).collect();
+            assert_eq!(failed, expected, "{name}: the failed samples");
+            let model = &planner.model;
+            let scalar = cycles(&planner, None, &state);
+            let pairs = Model::<Lanes<2>>::lanes(&[model; 2]).expect("lane model");
+            let paired = cycles(&planner, Some(LaneModel::Pairs(Box::new(pairs))), &state);
+            assert_eq!(
+                scalar.iter().zip(&paired).position(|(a, b)| a != b),
+                None,
+                "{name}: two lanes"
+            );
+            if !has_avx2() {
+                eprintln!("no AVX2 on this CPU: the four-lane kernel is not run");
+                continue;
+            }
+            let quads = LaneModel::with_isa(model, true).expect("one trailer: lanes");
+            assert_eq!(quads.width(), 4);
+            let quad = cycles(&planner, Some(quads), &state);
+            assert_eq!(
+                scalar.iter().zip(&quad).position(|(a, b)| a != b),
+                None,
+                "{name}: four lanes"
+            );
+        }
     }
 }

@@ -5,7 +5,7 @@ use std::cell::{Cell, RefCell};
 
 use nalgebra::{SMatrix, SVector};
 
-use super::{DynamicTerms, Evaluation, Model, ParameterName, Swivel, MAX_CASTERS};
+use super::{DynamicTerms, Dynamics, Evaluation, Model, ParameterName, Swivel, MAX_CASTERS};
 use crate::error::{Error, Result};
 use crate::lanes::{lane, Lanes};
 use crate::state::StateLayout;
@@ -124,4 +124,68 @@ impl<const L: usize> Model<Lanes<L>> {
             Lanes(std::array::from_fn(|i| lifted[i][k].1))
         })
     }
+}
+
+/// The lane model of a batch of one model's rollouts, as wide as this CPU's registers (boxed:
+/// a lane model of four is 7.5 kB): what torque rollouts ([`crate::stepper::Stepper::rollouts`])
+/// and MPPI samples ([`crate::mppi`]) run their candidates through.
+#[derive(Debug, Clone)]
+pub(crate) enum LaneModel {
+    /// Two lanes: the SSE2 register of the x86-64 baseline (and the width of other targets).
+    Pairs(Box<Model<Lanes<2>>>),
+    /// Four lanes: one AVX2 register, on x86-64 CPUs that have AVX2; a kernel that runs it must
+    /// be compiled with AVX2 (`#[target_feature(enable = "avx2")]`).
+    #[cfg(target_arch = "x86_64")]
+    Quads(Box<Model<Lanes<4>>>),
+}
+
+impl LaneModel {
+    /// The lanes for rollouts of `model` on this CPU, or `None` where lanes do not pay.
+    pub(crate) fn for_model(model: &Model) -> Option<Self> {
+        Self::with_isa(model, has_avx2())
+    }
+
+    /// The lanes for `model` with AVX2 (`avx2`) or the baseline's SSE2. Measured
+    /// (docs/performance.md, "Batch rollouts in lanes"): a dynamic model of one trailer pays on
+    /// fixed casters with either; on four casters only with AVX2's four lanes (SSE2's two made
+    /// the exact model's rollouts 0.80× as fast).
+    pub(crate) fn with_isa(model: &Model, avx2: bool) -> Option<Self> {
+        let layout = model.layout();
+        let one_trailer = model.dynamics() != Dynamics::Kinematic && layout.trailers == 1;
+        let fixed = one_trailer && model.vehicle().trailers[0].layout.has_fixed_wheels();
+        #[cfg(target_arch = "x86_64")]
+        if avx2 && one_trailer {
+            return Model::<Lanes<4>>::lanes(&[model; 4])
+                .ok()
+                .map(|m| Self::Quads(Box::new(m)));
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = avx2;
+        fixed
+            .then(|| {
+                Model::<Lanes<2>>::lanes(&[model; 2])
+                    .ok()
+                    .map(|m| Self::Pairs(Box::new(m)))
+            })
+            .flatten()
+    }
+
+    /// Candidates per group: the number of lanes.
+    pub(crate) fn width(&self) -> usize {
+        match self {
+            LaneModel::Pairs(_) => 2,
+            #[cfg(target_arch = "x86_64")]
+            LaneModel::Quads(_) => 4,
+        }
+    }
+}
+
+/// Whether this CPU has AVX2 (x86-64, detected once by the standard library).
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }

@@ -409,8 +409,9 @@ impl<P: Real> Model<P> {
     }
 
     /// [`Model::evaluate`] on the one-trailer hot path (world position of q and velocity of n
-    /// rotated out of the trailer basis).
-    #[inline]
+    /// rotated out of the trailer basis). Always inlined: into `evaluate` as before, and into
+    /// the AVX2 MPPI kernel.
+    #[inline(always)]
     pub(super) fn single_evaluate<const U: usize, const N: usize, S: Real + From<P>>(
         &self,
         single: &SingleTrailer<P>,

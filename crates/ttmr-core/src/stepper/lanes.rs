@@ -15,65 +15,16 @@ use nalgebra::SVector;
 
 use crate::integrate::rk4::rk4;
 use crate::lanes::{lane, Lanes};
-use crate::model::{Dynamics, Model};
+use crate::model::{LaneModel, Model};
 
 use super::Input;
 
-/// The lane model of a stepper's torque rollouts, as wide as this CPU's registers (boxed: a
-/// lane model of four is 7.5 kB; it is built once per `rollouts` call).
-pub(super) enum RolloutLanes {
-    /// Two lanes: the SSE2 register of the x86-64 baseline (and the width of other targets).
-    Pairs(Box<Model<Lanes<2>>>),
-    /// Four lanes: one AVX2 register, on x86-64 CPUs that have AVX2.
-    #[cfg(target_arch = "x86_64")]
-    Quads(Box<Model<Lanes<4>>>),
-}
-
-impl RolloutLanes {
-    /// The lanes for torque rollouts of `model` on this CPU, or `None` where lanes do not pay.
-    pub(super) fn for_model(model: &Model) -> Option<Self> {
-        Self::with_isa(model, has_avx2())
-    }
-
-    /// The lanes for `model` with AVX2 (`avx2`) or the baseline's SSE2. Measured
-    /// (docs/performance.md, "Batch rollouts in lanes"): a dynamic model of one trailer pays on
-    /// fixed casters with either; on four casters only with AVX2's four lanes (SSE2's two made
-    /// the exact model's rollouts 0.80× as fast).
-    fn with_isa(model: &Model, avx2: bool) -> Option<Self> {
-        let layout = model.layout();
-        let one_trailer = model.dynamics() != Dynamics::Kinematic && layout.trailers == 1;
-        let fixed = one_trailer && model.vehicle().trailers[0].layout.has_fixed_wheels();
-        #[cfg(target_arch = "x86_64")]
-        if avx2 && one_trailer {
-            return Model::<Lanes<4>>::lanes(&[model; 4])
-                .ok()
-                .map(|m| Self::Quads(Box::new(m)));
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = avx2;
-        fixed
-            .then(|| {
-                Model::<Lanes<2>>::lanes(&[model; 2])
-                    .ok()
-                    .map(|m| Self::Pairs(Box::new(m)))
-            })
-            .flatten()
-    }
-
-    /// Candidates per group.
-    pub(super) fn width(&self) -> usize {
-        match self {
-            RolloutLanes::Pairs(_) => 2,
-            #[cfg(target_arch = "x86_64")]
-            RolloutLanes::Quads(_) => 4,
-        }
-    }
-
-    /// [`width`](Self::width) candidates of torques from `y` (`inputs`: `steps` per candidate,
-    /// candidate-major), `steps` RK4 steps of `dt` each, into `rows` ((steps + 1) states of the
-    /// layout's length per candidate, as [`Stepper::rollouts`](super::Stepper::rollouts)
-    /// writes them). A candidate whose state turns non-finite keeps NaN rows from there and is
-    /// reported failed (`true`).
+impl LaneModel {
+    /// [`width`](LaneModel::width) candidates of torques from `y` (`inputs`: `steps` per
+    /// candidate, candidate-major), `steps` RK4 steps of `dt` each, into `rows` ((steps + 1)
+    /// states of the layout's length per candidate, as
+    /// [`Stepper::rollouts`](super::Stepper::rollouts) writes them). A candidate whose state
+    /// turns non-finite keeps NaN rows from there and is reported failed (`true`).
     pub(super) fn roll<const N: usize>(
         &self,
         y: &SVector<f64, N>,
@@ -83,25 +34,15 @@ impl RolloutLanes {
         rows: &mut [f64],
     ) -> Vec<bool> {
         match self {
-            RolloutLanes::Pairs(model) => lane_rollouts(model, y, inputs, steps, dt, rows).to_vec(),
+            LaneModel::Pairs(model) => lane_rollouts(model, y, inputs, steps, dt, rows).to_vec(),
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `Quads` is only built when `has_avx2()` said the CPU has AVX2 (or, in the
             // tests, after checking it).
-            RolloutLanes::Quads(model) => unsafe {
+            LaneModel::Quads(model) => unsafe {
                 lane_rollouts_avx2(model, y, inputs, steps, dt, rows).to_vec()
             },
         }
     }
-}
-
-/// Whether this CPU has AVX2 (x86-64, detected once by the standard library).
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
 }
 
 /// [`lane_rollouts`] of four lanes compiled with AVX2: the model is inlined into it
@@ -124,7 +65,7 @@ unsafe fn lane_rollouts_avx2<const N: usize>(
 
 /// L candidates of torques from `y` through `lane_model` (L copies of the stepper's model):
 /// lane c is candidate c's `tick_state` rollout bit for bit (the same first stage and RK4
-/// stages, each lane operation its `f64` one); see [`RolloutLanes::roll`]. Always inlined, so
+/// stages, each lane operation its `f64` one); see `LaneModel::roll`. Always inlined, so
 /// that [`lane_rollouts_avx2`] compiles all of it with AVX2.
 #[inline(always)]
 fn lane_rollouts<const N: usize, const L: usize>(
@@ -179,13 +120,14 @@ fn lane_rollouts<const N: usize, const L: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{has_avx2, Dynamics};
     use crate::state::State;
     use crate::stepper::{Stepper, StepperSettings};
     use crate::vehicle::{Layout, Vehicle};
 
     /// Rows and failures of `lanes.roll` over `candidates` (a multiple of its width).
     fn roll_all(
-        lanes: &RolloutLanes,
+        lanes: &LaneModel,
         y: &State,
         inputs: &[Input],
         steps: usize,
@@ -237,7 +179,7 @@ mod tests {
                         }
                     })
                     .collect();
-                let pairs = RolloutLanes::Pairs(Box::new(
+                let pairs = LaneModel::Pairs(Box::new(
                     Model::<Lanes<2>>::lanes(&[model; 2]).expect("lane model"),
                 ));
                 let (pair_rows, pair_failed) = roll_all(&pairs, &y, &inputs, steps, dim);
@@ -249,7 +191,7 @@ mod tests {
                 }
                 #[cfg(target_arch = "x86_64")]
                 {
-                    let quads = RolloutLanes::with_isa(model, true).expect("one trailer: lanes");
+                    let quads = LaneModel::with_isa(model, true).expect("one trailer: lanes");
                     assert_eq!(quads.width(), 4);
                     let (quad_rows, quad_failed) = roll_all(&quads, &y, &inputs, steps, dim);
                     assert_eq!(quad_failed, expected_failed, "{layout:?} {dynamics:?}");
@@ -274,7 +216,7 @@ mod tests {
             .clone()
         };
         let (fixed, four) = (model(Layout::FixedCasters), model(Layout::FourCasters));
-        let width = |m: &Model, avx2| RolloutLanes::with_isa(m, avx2).map(|l| l.width());
+        let width = |m: &Model, avx2| LaneModel::with_isa(m, avx2).map(|l| l.width());
         assert_eq!(width(&fixed, false), Some(2));
         assert_eq!(width(&four, false), None, "SSE2 pairs lose on four casters");
         #[cfg(target_arch = "x86_64")]

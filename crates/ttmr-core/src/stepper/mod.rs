@@ -22,7 +22,7 @@ use crate::control::{Command, Controller, InnerSettings, Limits, Schedule, Track
 use crate::error::{Error, Result};
 use crate::footprint::{outlines, Outlines};
 use crate::kanayama::KanayamaGains;
-use crate::model::{Dynamics, Model, Swivel};
+use crate::model::{Dynamics, LaneModel, Model, Swivel};
 use crate::placement::{place, CasterHeadings, Placement};
 use crate::reference::Reference;
 use crate::scalar::Real;
@@ -32,8 +32,6 @@ use crate::tick::{tick, tick_state, Drive, Plant};
 pub use crate::trajectory::Trajectory;
 use crate::validate::check;
 use crate::vehicle::Vehicle;
-
-use lanes::RolloutLanes;
 
 mod derivatives;
 mod lanes;
@@ -602,9 +600,9 @@ impl SizedCall for Candidates<'_> {
         let rows = (steps + 1) * dim;
         // Torques on a dynamic model need no controller: a group of candidates at a time goes
         // through the model in lanes, each lane its candidate's scalar rollout bit for bit —
-        // where lanes pay, as wide as the CPU's registers (`RolloutLanes`).
-        let lanes = RolloutLanes::for_model(&stepper.model);
-        let width = lanes.as_ref().map_or(1, RolloutLanes::width);
+        // where lanes pay, as wide as the CPU's registers (`LaneModel`).
+        let lanes = LaneModel::for_model(&stepper.model);
+        let width = lanes.as_ref().map_or(1, LaneModel::width);
         let group = |(inputs, rows_of): (&[Input], &mut [f64])| -> Result<Vec<bool>> {
             let torques = inputs.iter().all(|i| matches!(i, Input::Torque(_)));
             match &lanes {
