@@ -209,28 +209,122 @@ impl<const L: usize> Real for Lanes<L> {
         Lanes(out)
     }
 
-    /// Lane by lane; a lane whose matrix is not positive definite gets NaN (never `None`).
+    /// Cholesky in lanes, each lane nalgebra's `cholesky().solve()` of its `f64` matrix bit for
+    /// bit (the same operations in the same order: the factor's column updates, the forward
+    /// substitution, the back substitution's dot products from +0); a lane whose matrix is not
+    /// positive definite (a pivot not > 0, where nalgebra gives `None`) gets NaN. Never `None`.
+    #[inline(always)]
     fn solve_spd<const U: usize>(
         matrix: &SMatrix<Self, U, U>,
         rhs: &SVector<Self, U>,
     ) -> Option<SVector<Self, U>> {
-        let mut out = SVector::<Self, U>::repeat(Lanes::splat(f64::NAN));
-        for i in 0..L {
-            let m = matrix.map(|v| v.0[i]);
-            let b = rhs.map(|v| v.0[i]);
-            if let Some(x) = f64::solve_spd(&m, &b) {
-                for k in 0..U {
-                    out[k].0[i] = x[k];
+        // The lower triangle of `factor` becomes L (M = L Lᵀ), as nalgebra's `new_internal`.
+        let mut factor = *matrix;
+        let mut definite = [true; L];
+        for j in 0..U {
+            for k in 0..j {
+                let scale = -factor[(j, k)];
+                for i in j..U {
+                    factor[(i, j)] = scale * factor[(i, k)] + factor[(i, j)];
+                }
+            }
+            let pivot = factor[(j, j)];
+            for (ok, p) in definite.iter_mut().zip(pivot.0) {
+                *ok &= p > 0.0;
+            }
+            let root = pivot.sqrt();
+            factor[(j, j)] = root;
+            for i in j + 1..U {
+                factor[(i, j)] /= root;
+            }
+        }
+        // L y = b, then Lᵀ x = y.
+        let mut x = *rhs;
+        for i in 0..U {
+            let coefficient = x[i] / factor[(i, i)];
+            x[i] = coefficient;
+            for r in i + 1..U {
+                x[r] = -coefficient * factor[(r, i)] + x[r];
+            }
+        }
+        for i in (0..U).rev() {
+            let mut dot = Lanes::splat(0.0);
+            for k in i + 1..U {
+                dot += factor[(k, i)] * x[k];
+            }
+            x[i] = (x[i] - dot) / factor[(i, i)];
+        }
+        for (i, ok) in definite.iter().enumerate() {
+            if !ok {
+                for v in x.iter_mut() {
+                    v.0[i] = f64::NAN;
                 }
             }
         }
-        Some(out)
+        Some(x)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Lane by lane, `Lanes::solve_spd` against nalgebra's `f64` Cholesky solve (`None`:
+    /// NaN) over `count` matrices M = A Aᵀ + δ I of U rows, lanes of 4, with badly scaled,
+    /// nearly singular and indefinite ones among them; the number of indefinite lanes seen.
+    fn solves_agree<const U: usize>(count: usize) -> usize {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut indefinite = 0;
+        for n in 0..count {
+            let mut matrices = [SMatrix::<f64, U, U>::zeros(); 4];
+            let mut rhs = [SVector::<f64, U>::zeros(); 4];
+            for (lane, (m, b)) in matrices.iter_mut().zip(&mut rhs).enumerate() {
+                let a = SMatrix::<f64, U, U>::from_fn(|_, _| uniform());
+                let scale = 10f64.powf(6.0 * uniform());
+                let shift = match (n + lane) % 5 {
+                    0 => -0.5,  // often indefinite
+                    1 => 1e-12, // nearly singular
+                    _ => 0.1,
+                };
+                *m = (a * a.transpose()) * scale
+                    + SMatrix::<f64, U, U>::identity() * (shift * scale);
+                *b = SVector::<f64, U>::from_fn(|_, _| 1e3 * uniform());
+            }
+            let packed = SMatrix::<Lanes<4>, U, U>::from_fn(|r, c| {
+                Lanes(std::array::from_fn(|i| matrices[i][(r, c)]))
+            });
+            let packed_rhs =
+                SVector::<Lanes<4>, U>::from_fn(|r, _| Lanes(std::array::from_fn(|i| rhs[i][r])));
+            let solved = Lanes::solve_spd(&packed, &packed_rhs).expect("lanes never give None");
+            for i in 0..4 {
+                let expected = f64::solve_spd(&matrices[i], &rhs[i]);
+                indefinite += usize::from(expected.is_none());
+                let expected = expected.unwrap_or_else(|| SVector::repeat(f64::NAN));
+                for r in 0..U {
+                    let (got, want) = (solved[r].0[i], expected[r]);
+                    assert!(
+                        got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                        "U = {U}, matrix {n}, lane {i}, row {r}: {got:e} against {want:e}"
+                    );
+                }
+            }
+        }
+        indefinite
+    }
+
+    #[test]
+    fn the_solve_in_lanes_is_nalgebras_cholesky_bit_for_bit() {
+        assert!(solves_agree::<2>(20_000) > 0);
+        assert!(solves_agree::<3>(20_000) > 0);
+        assert!(solves_agree::<4>(10_000) > 0);
+        assert!(solves_agree::<6>(5_000) > 0);
+    }
 
     #[test]
     fn every_lane_is_its_own_f64_operation() {
