@@ -12,7 +12,9 @@
 //! Branches on a value become per-lane selects where the model has them on the state (the 2 × 2
 //! solve's positive-definiteness test, clamps); [`Real::re`] is lane 0, which the model reads
 //! only while it is built, where [`crate::model::Model::lanes`] checks that every lane takes the
-//! same branch. Control laws are not lane code: they stay scalar.
+//! same branch. Control laws are not lane code, with one exception: the computed-torque (and
+//! ideal) inner loop, which has no branch on a value, runs in the lanes of MPPI samples
+//! ([`crate::mppi`]).
 
 use std::iter::Sum;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
