@@ -375,6 +375,14 @@ impl SizedCall for Cycle<'_> {
             applied: planner.applied.unwrap_or_else(Vector2::zeros),
             cycle: planner.cycle,
             t,
+            inverse_variance: planner
+                .settings
+                .noise
+                .map(|s| if s > 0.0 { 1.0 / (s * s) } else { 0.0 }),
+            fresh: {
+                let rho = planner.settings.correlation;
+                (1.0 - rho * rho).sqrt()
+            },
         };
         // Groups of samples in lanes (each lane its sample's scalar rollout bit for bit), or
         // one sample at a time.
@@ -437,6 +445,10 @@ struct Rollouts<'a> {
     applied: Vector2<f64>,
     cycle: u64,
     t: f64,
+    /// 1/σ² of each command component (0 where σ = 0), for the control cost.
+    inverse_variance: [f64; 2],
+    /// √(1 − ρ²): the weight of a step's fresh noise.
+    fresh: f64,
 }
 
 /// A sample's noise stream, its last command and its cost so far.
@@ -676,7 +688,7 @@ impl Rollouts<'_> {
             let (keep, new) = if j == 0 {
                 (0.0, 1.0)
             } else {
-                (rho, (1.0 - rho * rho).sqrt())
+                (rho, self.fresh)
             };
             let colored = &mut sample.colored;
             *colored = [keep * colored[0] + new * a, keep * colored[1] + new * b];
@@ -689,7 +701,7 @@ impl Rollouts<'_> {
         let [r_v, r_w] = settings.smoothing;
         sample.cost += r_v * change[0] * change[0] + r_w * change[1] * change[1];
         sample.previous = command;
-        let inverse_variance = sigma.map(|s| if s > 0.0 { 1.0 / (s * s) } else { 0.0 });
+        let inverse_variance = self.inverse_variance;
         sample.cost += settings.temperature
             * (nominal[0] * inverse_variance[0] * e[0] + nominal[1] * inverse_variance[1] * e[1]);
         command
