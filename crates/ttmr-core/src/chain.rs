@@ -211,18 +211,20 @@ fn robot_position<const N: usize, S: Real>(
 
 /// World positions of the robot's q and of every trailer's n (zero past the last) at `state`
 /// (eq 4's positions alone): the positions of [`chain_motion`], bit for bit (the same
-/// operations), without the velocities and Jacobians.
-pub(crate) fn chain_positions<const N: usize>(
-    geometry: &ChainGeometry<f64>,
+/// operations), without the velocities and Jacobians. In any scalar: in lanes, each lane's
+/// positions are those of its own state.
+#[inline(always)]
+pub(crate) fn chain_positions<const N: usize, P: Copy, S: Real + From<P>>(
+    geometry: &ChainGeometry<P>,
     layout: &StateLayout,
-    state: &SVector<f64, N>,
-) -> (Vector2<f64>, [Vector2<f64>; MAX_TRAILERS]) {
+    state: &SVector<S, N>,
+) -> (Vector2<S>, [Vector2<S>; MAX_TRAILERS]) {
     // `Real::sin_cos` (crate::trig) as the walk takes it, not `f64::sin_cos`.
-    let robot_heading = Real::sin_cos(state[THETA_Q]);
-    let first_heading = Real::sin_cos(state[layout.theta_trailer(0)]);
-    let r_qp = geometry.robot_hitch_offset;
+    let robot_heading = state[THETA_Q].sin_cos();
+    let first_heading = state[layout.theta_trailer(0)].sin_cos();
+    let r_qp = S::from(geometry.robot_hitch_offset);
     let q = robot_position(
-        geometry.hitch_to_axle[0],
+        S::from(geometry.hitch_to_axle[0]),
         r_qp,
         state,
         first_heading,
@@ -235,14 +237,14 @@ pub(crate) fn chain_positions<const N: usize>(
         let (s, c) = if i == 0 {
             first_heading
         } else {
-            Real::sin_cos(state[layout.theta_trailer(i)])
+            state[layout.theta_trailer(i)].sin_cos()
         };
         let e = Vector2::new(c, s);
         let hitch_position = previous - previous_heading * hitch_back;
-        trailers[i] = hitch_position - e * geometry.hitch_to_axle[i];
+        trailers[i] = hitch_position - e * S::from(geometry.hitch_to_axle[i]);
         (previous, previous_heading) = (trailers[i], e);
         if i + 1 < layout.trailers {
-            hitch_back = geometry.hitch_offsets[i + 1];
+            hitch_back = S::from(geometry.hitch_offsets[i + 1]);
         }
     }
     (q, trailers)
@@ -291,12 +293,13 @@ pub(crate) fn chain_motion<const U: usize, const N: usize, P: Copy, S: Real + Fr
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::{pack, Lanes};
     use crate::model::{Dynamics, Model, Swivel};
     use crate::state::State;
     use crate::vehicle::{Layout, Trailer, Vehicle};
 
     #[test]
-    fn chain_positions_are_the_chain_walks_positions_bit_for_bit() {
+    fn chain_positions_are_the_chain_walks_positions_bit_for_bit_in_f64_and_in_lanes() {
         // One to three trailers of mixed wheel arrangements and lengths, at states of large
         // hitch angles and headings beyond ±π.
         let layouts = [
@@ -338,6 +341,18 @@ mod tests {
                         bits(&frame.position),
                         "trailer {i}, {k}"
                     );
+                }
+                // In lanes (the MPPI samples' state cost): each lane its own state's walk.
+                let states: [State; 4] =
+                    std::array::from_fn(|c| state.map(|v| [v, 1.7 * v, -v, v + 0.3 * c as f64][c]));
+                let (robots, lane_trailers) = chain_positions(&geometry, layout, &pack(&states));
+                for (c, lane_state) in states.iter().enumerate() {
+                    let (robot, trailers) = chain_positions(&geometry, layout, lane_state);
+                    let of_lane = |v: &Vector2<Lanes<4>>| [v.x.0[c].to_bits(), v.y.0[c].to_bits()];
+                    assert_eq!(of_lane(&robots), bits(&robot), "lane {c}, {k}");
+                    for (i, position) in trailers.iter().enumerate() {
+                        assert_eq!(of_lane(&lane_trailers[i]), bits(position), "lane {c}, {i}");
+                    }
                 }
             }
         }

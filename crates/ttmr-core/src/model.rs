@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::chain::{chain_motion, chain_positions, ChainGeometry, FrameMotion, PointMotion};
 use crate::error::{Error, Result};
-use crate::scalar::Real;
+use crate::scalar::{zero_vector, Real};
 use crate::state::{StateLayout, THETA_Q, X_N, Y_N};
 use crate::vehicle::{Vehicle, MAX_TRAILERS};
 
@@ -302,15 +302,19 @@ impl Model {
         &self,
         state: &SVector<f64, N>,
     ) -> [Vector2<f64>; MAX_TRAILERS] {
-        self.body_positions::<U, N>(state).1
+        self.body_positions(state).1
     }
+}
 
+impl<P: Real> Model<P> {
     /// World positions of the robot's q and of every trailer's n (zero past the last) at a
-    /// state, from one walk down the chain's positions (eq 4; no allocation).
-    pub(crate) fn body_positions<const U: usize, const N: usize>(
+    /// state, from one walk down the chain's positions (eq 4; no allocation). In any scalar
+    /// (in lanes: each lane's state).
+    #[inline(always)]
+    pub(crate) fn body_positions<const N: usize, S: Real + From<P>>(
         &self,
-        state: &SVector<f64, N>,
-    ) -> (Vector2<f64>, [Vector2<f64>; MAX_TRAILERS]) {
+        state: &SVector<S, N>,
+    ) -> (Vector2<S>, [Vector2<S>; MAX_TRAILERS]) {
         chain_positions(&self.geometry, &self.layout, state)
     }
 }
@@ -550,7 +554,7 @@ impl<P: Real> Model<P> {
         eval: &Evaluation<U, S>,
         input: &Vector2<S>,
     ) -> SVector<S, N> {
-        let mut derivative = SVector::<S, N>::zeros();
+        let mut derivative = zero_vector::<S, N>();
         let layout = &self.layout;
         derivative[X_N] = eval.trailer_velocity.x;
         derivative[Y_N] = eval.trailer_velocity.y;
@@ -558,8 +562,9 @@ impl<P: Real> Model<P> {
         for i in 0..layout.trailers {
             derivative[layout.theta_trailer(i)] = eval.yaw_rates[i];
         }
-        derivative.as_mut_slice()[layout.first_psi..layout.first_psi + layout.casters]
-            .copy_from_slice(&eval.psi_dot[..layout.casters]);
+        for j in 0..layout.casters {
+            derivative[layout.first_psi + j] = eval.psi_dot[j];
+        }
         if self.dynamics != Dynamics::Kinematic {
             let acceleration = self.acceleration(&eval.terms, input);
             derivative.as_mut_slice()[layout.first_speed..layout.first_speed + U]

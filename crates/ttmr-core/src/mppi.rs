@@ -46,6 +46,7 @@ use crate::random::{mix, Stream, GOLDEN_GAMMA};
 use crate::reference::{wrap, Reference, ReferenceSample};
 use crate::state::{with_sizes, SizedCall, State, THETA_Q};
 use crate::tick::{decide_observed, tick, Drive, Plant};
+use crate::vehicle::MAX_TRAILERS;
 
 /// Sampling, horizon and cost weights of a [`Planner`] (`[control] type = "mppi"`,
 /// docs/mppi.md).
@@ -433,6 +434,9 @@ impl SizedCall for Cycle<'_> {
     }
 }
 
+/// The world positions of the robot's q and of every trailer's n ([`Model::body_positions`]).
+type BodyPositions = (Vector2<f64>, [Vector2<f64>; MAX_TRAILERS]);
+
 /// What every sample of a cycle reads.
 struct Rollouts<'a> {
     model: &'a Model,
@@ -498,7 +502,7 @@ impl Rollouts<'_> {
                 return f64::INFINITY;
             };
             state = next;
-            self.reached::<U, N>(&mut sample, j, &state);
+            self.reached::<U, N>(&mut sample, j, &state, &self.model.body_positions(&state));
         }
         sample.cost
     }
@@ -632,11 +636,14 @@ impl Rollouts<'_> {
                 &packed,
                 constants
             );
+            // Every lane's body positions at once (each its scalar walk's bits).
+            let (robots, trailers) = lane_model.body_positions(&next);
             for (c, slot) in samples.iter_mut().enumerate() {
                 let Some(sample) = slot else { continue };
                 let state = lane(&next, c);
                 if state.as_slice()[..dim].iter().all(|v| v.is_finite()) {
-                    self.reached::<U, N>(sample, j, &state);
+                    let positions = (robots.map(|v| v.0[c]), trailers.map(|p| p.map(|v| v.0[c])));
+                    self.reached::<U, N>(sample, j, &state, &positions);
                     states[c] = state;
                 } else {
                     // The tick's error: the sample failed, its cost ∞.
@@ -707,15 +714,17 @@ impl Rollouts<'_> {
         command
     }
 
-    /// Adds the cost of `state`, reached at the end of planning step `j`.
+    /// Adds the cost of `state`, reached at the end of planning step `j`, its bodies at
+    /// `positions` ([`Model::body_positions`]).
     fn reached<const U: usize, const N: usize>(
         &self,
         sample: &mut Sample,
         j: usize,
         state: &SVector<f64, N>,
+        positions: &BodyPositions,
     ) {
         let settings = self.settings;
-        let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], state);
+        let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], state, positions);
         sample.cost += settings.step * (tracking + penalty);
         if j + 1 == self.targets.len() {
             sample.cost += settings.terminal * tracking;
@@ -723,18 +732,18 @@ impl Rollouts<'_> {
     }
 
     /// The tracking cost against the reference sample `r` and the penalties (hitch, collision)
-    /// of `state`.
+    /// of `state`, its bodies at `positions`.
     fn state_cost<const U: usize, const N: usize>(
         &self,
         r: &ReferenceSample,
         state: &SVector<f64, N>,
+        (robot, trailers): &BodyPositions,
     ) -> (f64, f64) {
         let settings = self.settings;
         let model = self.model;
         let layout = model.layout();
         let vehicle = model.vehicle();
         let last = layout.trailers - 1;
-        let (robot, trailers) = model.body_positions::<U, N>(state);
         let n = trailers[last];
         let theta_n = state[layout.theta_trailer(last)];
         let (dx, dy) = (n.x - r.x, n.y - r.y);
@@ -753,7 +762,7 @@ impl Rollouts<'_> {
         }
         let collides = beyond
             || (!self.obstacles.is_empty() && {
-                let mut hit = self.near(robot, self.reaches[0])
+                let mut hit = self.near(*robot, self.reaches[0])
                     && self.hits(&robot_outline(
                         &vehicle.robot,
                         robot.x,

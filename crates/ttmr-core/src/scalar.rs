@@ -20,6 +20,13 @@ use num_traits::{One, Zero};
 
 use crate::trig;
 
+/// The zero vector, built in place: nalgebra's `zeros()` fills a temporary through an
+/// iterator and copies it out (a `memcpy` call per vector of lanes in the rollout kernels).
+#[inline(always)]
+pub(crate) fn zero_vector<S: Real, const N: usize>() -> SVector<S, N> {
+    SVector::from_array_storage(nalgebra::ArrayStorage([[S::zero(); N]; 1]))
+}
+
 /// A real number the model can be evaluated in: `f64`, or a [`Dual`] carrying derivatives.
 pub trait Real:
     Copy

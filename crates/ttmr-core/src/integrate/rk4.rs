@@ -27,7 +27,10 @@ macro_rules! rk4 {
         let [t, t_half, t_full]: [f64; 3] = $times;
         let y: &SVector<_, _> = $y;
         let [half, step, sixth] = $steps;
-        let mut k = [first.unwrap_or_else(SVector::zeros); 4];
+        let mut k = [$crate::scalar::zero_vector(); 4];
+        if let Some(k1) = first {
+            k[0] = k1;
+        }
         for stage in usize::from(first.is_some())..4 {
             let ($time, $at) = match stage {
                 0 => (t, *y),

@@ -12,7 +12,7 @@
 use nalgebra::{Matrix2, SVector, Vector2};
 
 use super::{outer, CasterKinematics, CasterSite, DynamicTerms, Dynamics, Evaluation, Model};
-use crate::scalar::Real;
+use crate::scalar::{zero_vector, Real};
 use crate::state::{THETA_N, THETA_Q, X_N, Y_N};
 use crate::vehicle::MAX_TRAILERS;
 
@@ -392,7 +392,7 @@ impl<P: Real> Model<P> {
         let angles = Angles::of(state, self.layout.first_psi, single.casters);
         let eval = self.single_terms(single, &speeds, &angles);
         let layout = &self.layout;
-        let mut derivative = SVector::<S, N>::zeros();
+        let mut derivative = zero_vector::<S, N>();
         (derivative[X_N], derivative[Y_N]) = world(&eval.velocity, angles.heading, U == 3);
         derivative[THETA_N] = eval.yaw_rate;
         derivative[THETA_Q] = speeds[1];
