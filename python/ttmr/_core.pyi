@@ -20,6 +20,7 @@ __all__ = [
     "_sensitivity",
     "_fit",
     "_fit_defaults",
+    "_default_noise",
     "run",
     "run_batch",
     "_scenario_from_state",
@@ -344,7 +345,7 @@ def _fit(
     scenario: Scenario,
     logs: list[tuple[str, list[str], list[list[float]]]],
     parameters: list[tuple[str, float | None, float | None]],
-    noise: list[tuple[str, float]],
+    noise: list[tuple[str, float]] | None,
     segment: float,
     dt: float | None,
     loss: str,
@@ -353,6 +354,9 @@ def _fit(
     tolerance: float,
 ) -> _FitReport:
     """Fits vehicle parameters to logs, GIL released (use ``ttmr.fit``)."""
+
+def _default_noise() -> list[tuple[str, float]]:
+    """The noise σ (name, σ) a fit takes without ``noise`` (ttmr-core's ``DEFAULT_NOISE``)."""
 
 def _fit_defaults() -> dict[str, Any]:
     """The fit file's defaults (``segment``, ``dt``, ``loss``, ``huber``, ``max_iterations``,

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Union, cast
 import numpy as np
 import numpy.typing as npt
 
-from ttmr._core import Scenario, ScenarioError, _fit
+from ttmr._core import Scenario, ScenarioError, _default_noise, _fit
 
 if TYPE_CHECKING:
     from ttmr._core import _SignalResiduals
@@ -23,14 +23,10 @@ if TYPE_CHECKING:
 
 _FloatArray = npt.NDArray[np.float64]
 
-DEFAULT_NOISE: dict[str, float] = {
-    "x_q": 0.01,
-    "y_q": 0.01,
-    "theta_q": math.radians(0.5),
-    "hitch_angle": math.radians(0.5),
-}
-"""The noise σ taken for a signal when ``fit`` is given no ``noise``: 1 cm on the robot's
-position, 0.5° on its heading and on the hitch angle (signal units: m, rad)."""
+DEFAULT_NOISE: dict[str, float] = dict(_default_noise())
+"""The noise σ taken for a signal when ``fit`` is given no ``noise``, as by a fit file without
+``[noise]`` (ttmr-core's ``DEFAULT_NOISE``): 1 cm on the robot's position, 0.5° on its heading
+and on the hitch angle (signal units: m, rad), for those of these signals the logs have."""
 
 LogLike = Union[str, "os.PathLike[str]", Mapping[str, Any], Any]
 """A log: a path to a CSV or Parquet file, a dict of arrays, a pandas DataFrame or a
@@ -386,11 +382,10 @@ def fit(
         )
     if int(max_iterations) < 1:
         raise ScenarioError(f"max_iterations = {max_iterations}: must be ≥ 1")
-    if noise is None:
-        present = {name for _, names, _ in columns for name in names}
-        sigmas = [(name, sigma) for name, sigma in DEFAULT_NOISE.items() if name in present]
-    else:
-        sigmas = [(str(name), float(sigma)) for name, sigma in noise.items()]
+    # Without noise, the core takes DEFAULT_NOISE for the signals the logs have.
+    sigmas = (
+        None if noise is None else [(str(name), float(sigma)) for name, sigma in noise.items()]
+    )
     try:
         raw = _fit(
             scenario,

@@ -179,16 +179,28 @@ def test_a_cli_trajectory_csv_is_a_log(
     assert [r["log"] for r in result.residuals] == [str(out / "trajectory.csv")] * 4
     for key, true in TRUE_VALUES.items():
         assert result.estimates[key] == pytest.approx(true, rel=1e-3), key
+    # The CLI with a fit file without [noise] takes the same default σ of the same signals, in
+    # the same order (ttmr-core's DEFAULT_NOISE): the same fit, bit for bit.
+    assert NOISE == ttmr._fit.DEFAULT_NOISE
+    code, err, report = fit_cli(tmp_path, guess, out / "trajectory.csv", noise=False)
+    assert code == 0, err
+    assert [(r["signal"], r["noise"]) for r in report["signals"]] == list(NOISE.items())
+    assert report["estimates"] == result.estimates
+    assert report["iterations"] == result.iterations
 
 
-def fit_cli(tmp_path: Path, guess: ttmr.Scenario, log: Path) -> tuple[int, str, dict]:
-    """`ttmr fit` of the five keys to `log` from `guess`: (exit code, stderr, fit.json)."""
+def fit_cli(
+    tmp_path: Path, guess: ttmr.Scenario, log: Path, noise: bool = True
+) -> tuple[int, str, dict]:
+    """`ttmr fit` of the five keys to `log` from `guess`: (exit code, stderr, fit.json); with
+    `noise`, the fit file's `[noise]` table is NOISE, else it has none."""
     (tmp_path / "guess.toml").write_text(guess.to_toml())
     parameters = "".join(f'[[parameters]]\nkey = "{key}"\nlower = 0.0\n\n' for key in KEYS)
-    fit_file = tmp_path / f"fit-{log.stem}.toml"
-    noise = "".join(f"{name} = {sigma!r}\n" for name, sigma in NOISE.items())
-    fit_file.write_text(f'base = "guess.toml"\nlogs = ["{log}"]\n\n{parameters}[noise]\n{noise}')
-    out = tmp_path / f"fit-{log.stem}"
+    fit_file = tmp_path / f"fit-{log.stem}{'' if noise else '-default-noise'}.toml"
+    table = "".join(f"{name} = {sigma!r}\n" for name, sigma in NOISE.items())
+    table = f"[noise]\n{table}" if noise else ""
+    fit_file.write_text(f'base = "guess.toml"\nlogs = ["{log}"]\n\n{parameters}{table}')
+    out = tmp_path / fit_file.stem
     done = subprocess.run(
         [cli_binary(), "fit", fit_file, "--out", out], capture_output=True, text=True
     )

@@ -5,7 +5,9 @@
 
 use std::ops::ControlFlow;
 
-use ttmr_core::fit::{Fit, FitParameter, FitReport, FitSettings, Log, Loss};
+use ttmr_core::fit::{
+    default_noise, Fit, FitParameter, FitReport, FitSettings, Log, Loss, DEFAULT_NOISE,
+};
 use ttmr_core::random::Stream;
 use ttmr_core::{Scenario, Simulation};
 
@@ -290,6 +292,61 @@ t_end = 10.0
         warning.contains("not identifiable") && warning.contains("swivel"),
         "{warning}"
     );
+}
+
+#[test]
+fn without_noise_a_fit_takes_the_default_sigmas_of_the_signals_the_logs_have() {
+    // 1 cm and 0.5°, as docs/fit.md says, bit for bit the radians Python's math.radians gives.
+    let sigma = |name: &str| DEFAULT_NOISE.iter().find(|(n, _)| *n == name).unwrap().1;
+    assert_eq!((sigma("x_q"), sigma("y_q")), (0.01, 0.01));
+    assert_eq!(sigma("theta_q"), 0.5f64.to_radians());
+    assert_eq!(sigma("hitch_angle"), 0.5f64.to_radians());
+    let log = |names: &[&str]| {
+        Log::from_columns(
+            "log",
+            std::iter::once("t")
+                .chain(names.iter().copied())
+                .map(String::from)
+                .collect(),
+            vec![vec![0.0, 0.1]; names.len() + 1],
+        )
+        .unwrap()
+    };
+    // In DEFAULT_NOISE's order, whichever log has the signal; other columns take no default.
+    let noise = default_noise(&[log(&["hitch_angle", "v_q"]), log(&["y_q", "psi_1"])]).unwrap();
+    assert_eq!(
+        noise,
+        vec![
+            ("y_q".to_string(), 0.01),
+            ("hitch_angle".to_string(), 0.5f64.to_radians())
+        ]
+    );
+    // A fit file without [noise] whose log has none of them: the error names the key and the
+    // defaults, located in the fit file.
+    let loader = |path: &str| match path {
+        "base.toml" => Ok(truth("fixed-casters", 1.0).to_toml_string().unwrap()),
+        "log.csv" => Ok("t,v_q,tau_1,tau_2\n0,0,0,0\n0.1,0,0,0\n".to_string()),
+        other => Err(std::io::Error::other(format!("no file {other}"))),
+    };
+    let text = "base = \"base.toml\"\nlogs = [\"log.csv\"]\n\n[[parameters]]\n\
+                key = \"vehicle.trailer.body_mass\"\n";
+    let Err(e) = Fit::from_toml_str(text, "fit.toml", &loader) else {
+        panic!("a fit with no signal to compare");
+    };
+    let e = e.to_string();
+    assert!(
+        e.starts_with(
+            "fit.toml: noise = (none given): no log has a signal with a default σ \
+             (x_q, y_q, theta_q, hitch_angle): name the logged signals"
+        ),
+        "{e}"
+    );
+    // The same file with a pose column is a fit of that column at its default σ.
+    let loader = |path: &str| match path {
+        "log.csv" => Ok("t,x_q,tau_1,tau_2\n0,0,0,0\n0.1,0,0,0\n".to_string()),
+        other => loader(other),
+    };
+    Fit::from_toml_str(text, "fit.toml", &loader).expect("x_q at its default σ");
 }
 
 #[test]

@@ -8,7 +8,9 @@ use std::sync::atomic::Ordering;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use ttmr_core::fit::{Fit, FitParameter, FitReport, FitSettings, Log, Loss};
+use ttmr_core::fit::{
+    default_noise, Fit, FitParameter, FitReport, FitSettings, Log, Loss, DEFAULT_NOISE,
+};
 use ttmr_core::Error;
 
 use crate::convert::{matrix, vector};
@@ -55,8 +57,14 @@ pub fn _fit_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(out)
 }
 
+/// ttmr-core's `DEFAULT_NOISE` (name, σ): the noise `ttmr.fit` takes without `noise`.
+#[pyfunction]
+pub fn _default_noise() -> Vec<(&'static str, f64)> {
+    DEFAULT_NOISE.to_vec()
+}
+
 /// Fits `parameters` (key, lower, upper) of `scenario` (the initial guess) to `logs`, with the
-/// signals of `noise` (name, σ) in the residual, and returns the report as a dict (the fields of
+/// signals of `noise` (name, σ; `None`: ttmr-core's `default_noise` of the logs) in the residual, and returns the report as a dict (the fields of
 /// ttmr-core's `FitReport`, `scenario` the fitted scenario, `report` the text report). The GIL is
 /// released while it runs; Ctrl-C raises KeyboardInterrupt after the current iteration.
 /// Raises `ScenarioError` for a bad log, key, bound, signal or setting.
@@ -70,7 +78,7 @@ pub fn _fit<'py>(
     scenario: PyRef<'py, PyScenario>,
     logs: Vec<LogColumns>,
     parameters: Vec<(String, Option<f64>, Option<f64>)>,
-    noise: Vec<(String, f64)>,
+    noise: Option<Vec<(String, f64)>>,
     segment: f64,
     dt: Option<f64>,
     loss: &str,
@@ -98,6 +106,10 @@ pub fn _fit<'py>(
                 .into_iter()
                 .map(|(key, lower, upper)| FitParameter { key, lower, upper })
                 .collect();
+            let noise = match noise {
+                Some(noise) => noise,
+                None => default_noise(&logs)?,
+            };
             let fit = Fit::new(base, logs, parameters, &noise, settings)?;
             fit.run(&mut |_| {
                 if cancel.load(Ordering::Relaxed) {

@@ -33,6 +33,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(stepper::_sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit::_fit, m)?)?;
     m.add_function(wrap_pyfunction!(fit::_fit_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::_default_noise, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(model::trailer_column, m)?)?;
     m.add_function(wrap_pyfunction!(run::run_batch, m)?)?;

@@ -102,6 +102,38 @@ impl Default for FitSettings {
     }
 }
 
+/// The noise σ a fit takes for a signal when it is given none (a fit file without `[noise]`,
+/// `ttmr.fit` without `noise`): 1 cm on the robot's position, 0.5° on its heading and on the
+/// hitch angle (signal units: m, rad).
+pub const DEFAULT_NOISE: [(&str, f64); 4] = [
+    ("x_q", 0.01),
+    ("y_q", 0.01),
+    ("theta_q", 0.5 * (std::f64::consts::PI / 180.0)),
+    ("hitch_angle", 0.5 * (std::f64::consts::PI / 180.0)),
+];
+
+/// The signals of [`DEFAULT_NOISE`] that some log of `logs` has, with their σ, in its order: the
+/// residual of a fit given no noise. An error if no log has any of them.
+pub fn default_noise(logs: &[Log]) -> Result<Vec<(String, f64)>> {
+    let noise: Vec<(String, f64)> = DEFAULT_NOISE
+        .iter()
+        .filter(|(name, _)| logs.iter().any(|log| log.names.iter().any(|n| n == name)))
+        .map(|&(name, sigma)| (name.to_string(), sigma))
+        .collect();
+    if noise.is_empty() {
+        return Err(Error::invalid(
+            "noise",
+            "(none given)",
+            format!(
+                "no log has a signal with a default σ ({}): name the logged signals and their \
+                 noise σ, e.g. [noise] x_q = 0.01",
+                DEFAULT_NOISE.map(|(name, _)| name).join(", ")
+            ),
+        ));
+    }
+    Ok(noise)
+}
+
 /// One parameter to fit: its scenario key and optional bounds (the base scenario's value is
 /// the initial guess and must lie strictly inside them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -129,8 +161,10 @@ pub struct FitSpec {
     pub logs: Vec<String>,
     /// The parameters to fit.
     pub parameters: Vec<FitParameter>,
-    /// Signals that enter the residual and their noise standard deviations σ (signal units).
-    pub noise: std::collections::BTreeMap<String, f64>,
+    /// Signals that enter the residual and their noise standard deviations σ (signal units);
+    /// without the table, [`DEFAULT_NOISE`] for the signals the logs have ([`default_noise`]).
+    #[serde(default)]
+    pub noise: Option<std::collections::BTreeMap<String, f64>>,
     /// Settings.
     #[serde(default)]
     pub fit: FitSettingsSpec,
@@ -576,7 +610,10 @@ impl Fit {
             max_iterations: s.max_iterations.unwrap_or(defaults.max_iterations),
             tolerance: s.tolerance.unwrap_or(defaults.tolerance),
         };
-        let noise: Vec<(String, f64)> = spec.noise.into_iter().collect();
+        let noise: Vec<(String, f64)> = match spec.noise {
+            Some(table) => table.into_iter().collect(),
+            None => default_noise(&logs).map_err(located)?,
+        };
         Fit::new(base, logs, spec.parameters, &noise, settings).map_err(located)
     }
 
