@@ -22,7 +22,7 @@ use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssi
 use nalgebra::{SMatrix, SVector};
 use num_traits::{One, Zero};
 
-use crate::scalar::{zero_vector, Real};
+use crate::scalar::Real;
 use crate::trig;
 
 /// L vehicles' values of one quantity, lane i = vehicle i.
@@ -70,12 +70,7 @@ pub fn lane<const L: usize, const N: usize>(
 pub fn pack<const L: usize, const N: usize>(
     vectors: &[SVector<f64, N>; L],
 ) -> SVector<Lanes<L>, N> {
-    // Filled in place (`from_fn` builds a temporary and copies it out).
-    let mut packed = zero_vector::<Lanes<L>, N>();
-    for (k, value) in packed.iter_mut().enumerate() {
-        *value = Lanes(std::array::from_fn(|i| vectors[i][k]));
-    }
-    packed
+    SVector::from_fn(|k, _| Lanes(std::array::from_fn(|i| vectors[i][k])))
 }
 
 impl<const L: usize> From<f64> for Lanes<L> {
