@@ -329,7 +329,8 @@ def fit(
     ``bounds``: key → (lower, upper), either None; the guess must lie strictly inside.
     ``noise``: signal → σ (signal units) for each signal in the residual: ``x_q``, ``y_q``,
     ``theta_q``, ``hitch_angle`` (``hitch_angle2``, … for chains) or a state name. Default:
-    1 cm for x_q, y_q and 0.5° for theta_q, hitch_angle, for those some log has.
+    1 cm for x_q, y_q and 0.5° for theta_q, hitch_angle, for those some log has, as a fit file
+    without ``[noise]`` (``DEFAULT_NOISE``).
     ``segment``: multiple-shooting segment length, s. ``dt``: largest integration step, s
     (None: the scenario's). ``loss``: ``"squares"`` or ``"huber"`` (residuals beyond ``huber``
     σ count linearly). ``max_iterations``, ``tolerance``: when to stop. The defaults are the
