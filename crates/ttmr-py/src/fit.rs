@@ -64,9 +64,10 @@ pub fn _default_noise() -> Vec<(&'static str, f64)> {
 }
 
 /// Fits `parameters` (key, lower, upper) of `scenario` (the initial guess) to `logs`, with the
-/// signals of `noise` (name, σ; `None`: ttmr-core's `default_noise` of the logs) in the residual, and returns the report as a dict (the fields of
-/// ttmr-core's `FitReport`, `scenario` the fitted scenario, `report` the text report). The GIL is
-/// released while it runs; Ctrl-C raises KeyboardInterrupt after the current iteration.
+/// signals of `noise` (name, σ; `None`: ttmr-core's `default_noise` of the logs) in the
+/// residual, and returns the report as a dict (the fields of ttmr-core's `FitReport`,
+/// `scenario` the fitted scenario, `report` the text report). The GIL is released while it
+/// runs; Ctrl-C raises KeyboardInterrupt after the current iteration.
 /// Raises `ScenarioError` for a bad log, key, bound, signal or setting.
 #[pyfunction]
 #[pyo3(signature = (
