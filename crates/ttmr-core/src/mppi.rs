@@ -642,7 +642,7 @@ impl Rollouts<'_> {
                 let Some(sample) = slot else { continue };
                 let state = lane(&next, c);
                 if state.as_slice()[..dim].iter().all(|v| v.is_finite()) {
-                    let positions = (robots.map(|v| v.0[c]), trailers.map(|p| p.map(|v| v.0[c])));
+                    let positions = (lane(&robots, c), trailers.map(|p| lane(&p, c)));
                     self.reached::<U, N>(sample, j, &state, &positions);
                     states[c] = state;
                 } else {
