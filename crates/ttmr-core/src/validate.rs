@@ -2,6 +2,8 @@
 //! vehicle parameter, a stepper setting) against a rule, and a failure names the key, the value
 //! and the rule ([`Error::InvalidParameter`]).
 
+use std::fmt::Display;
+
 use crate::error::{Error, Result};
 
 /// The largest magnitude of any number a scenario, a vehicle or a setting may hold, in SI units:
@@ -10,13 +12,23 @@ use crate::error::{Error, Result};
 pub const MAX_MAGNITUDE: f64 = 1e9;
 
 /// `value` if it is finite, at most [`MAX_MAGNITUDE`] in magnitude and `ok` holds, else an error
-/// naming `field`, the value and `rule` (e.g. "must be > 0 m").
-pub fn check(field: &str, value: f64, rule: &str, ok: impl Fn(f64) -> bool) -> Result<f64> {
+/// naming `field`, the value and `rule` (e.g. "must be > 0 m"). `field` and `rule` are formatted
+/// only for the error: a valid number costs no string (a sweep builds thousands of vehicles).
+pub fn check(
+    field: impl Display,
+    value: f64,
+    rule: impl Display,
+    ok: impl Fn(f64) -> bool,
+) -> Result<f64> {
     if !(value.is_finite() && ok(value)) {
-        Err(Error::invalid(field, shown(value), rule))
+        Err(Error::invalid(
+            field.to_string(),
+            shown(value),
+            rule.to_string(),
+        ))
     } else if value.abs() > MAX_MAGNITUDE {
         Err(Error::invalid(
-            field,
+            field.to_string(),
             shown(value),
             format!("must be at most {MAX_MAGNITUDE:e} in magnitude (SI units)"),
         ))
@@ -38,10 +50,10 @@ pub fn shown(value: f64) -> String {
 
 /// An optional setting: `value` or, when absent, `default`, checked as by [`check`].
 pub fn setting(
-    field: &str,
+    field: impl Display,
     value: Option<f64>,
     default: f64,
-    rule: &str,
+    rule: impl Display,
     ok: impl Fn(f64) -> bool,
 ) -> Result<f64> {
     check(field, value.unwrap_or(default), rule, ok)
@@ -49,10 +61,10 @@ pub fn setting(
 
 /// A setting that `kind` requires, checked as by [`check`].
 pub fn required(
-    field: &str,
+    field: impl Display,
     value: Option<f64>,
     kind: &str,
-    rule: &str,
+    rule: impl Display,
     ok: impl Fn(f64) -> bool,
 ) -> Result<f64> {
     let Some(v) = value else {
@@ -64,16 +76,20 @@ pub fn required(
 }
 
 /// A finite number.
-pub fn finite(field: &str, value: f64) -> Result<f64> {
+pub fn finite(field: impl Display, value: f64) -> Result<f64> {
     check(field, value, "must be a finite number", |_| true)
 }
 
 /// A number > 0 (in `unit`).
-pub fn positive(field: &str, value: f64, unit: &str) -> Result<f64> {
-    check(field, value, &format!("must be > 0 {unit}"), |v| v > 0.0)
+pub fn positive(field: impl Display, value: f64, unit: &str) -> Result<f64> {
+    check(field, value, format_args!("must be > 0 {unit}"), |v| {
+        v > 0.0
+    })
 }
 
 /// A number ≥ 0 (in `unit`).
-pub fn non_negative(field: &str, value: f64, unit: &str) -> Result<f64> {
-    check(field, value, &format!("must be ≥ 0 {unit}"), |v| v >= 0.0)
+pub fn non_negative(field: impl Display, value: f64, unit: &str) -> Result<f64> {
+    check(field, value, format_args!("must be ≥ 0 {unit}"), |v| {
+        v >= 0.0
+    })
 }

@@ -3,6 +3,8 @@
 //!
 //! Every parameter is in SI units (kg, m, kg·m², N·s/m, N·m·s) and radians.
 
+use std::fmt::{self, Display};
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -361,7 +363,7 @@ impl Vehicle {
             ));
         }
         let r = &self.robot;
-        let robot = "vehicle.robot";
+        let robot: &dyn Display = &"vehicle.robot";
         positive(robot, "body_mass", r.body_mass, "kg")?;
         finite(robot, "com_offset", r.com_offset)?;
         non_negative(robot, "body_inertia", r.body_inertia, "kg·m²")?;
@@ -383,12 +385,8 @@ impl Vehicle {
 
         let single = self.trailers.len() == 1;
         for (index, t) in self.trailers.iter().enumerate() {
-            let prefix = if single {
-                "vehicle.trailer".to_string()
-            } else {
-                format!("vehicle.trailers[{index}]")
-            };
-            let p = prefix.as_str();
+            let prefix = TrailerKeys { index, single };
+            let p: &dyn Display = &prefix;
             positive(p, "body_mass", t.body_mass, "kg")?;
             finite(p, "com_offset", t.com_offset)?;
             non_negative(p, "body_inertia", t.body_inertia, "kg·m²")?;
@@ -426,11 +424,10 @@ impl Vehicle {
             positive(p, "body_length", t.body_length, "m")?;
             positive(p, "body_width", t.body_width, "m")?;
             let c = &t.caster;
-            let cp = format!("{p}.caster");
-            let cp = cp.as_str();
+            let cp: &dyn Display = &Dotted(p, "caster");
             non_negative(cp, "mass", c.mass, "kg")?;
             validate::check(
-                &format!("{cp}.trail"),
+                Dotted(cp, "trail"),
                 c.trail,
                 "must be ≥ 1e-6 m (the wheel must trail its kingpin; Ψ̇ divides by d_cw)",
                 |v| v >= 1e-6,
@@ -452,16 +449,43 @@ impl Vehicle {
     }
 }
 
-fn finite(prefix: &str, key: &str, value: f64) -> Result<()> {
-    validate::finite(&format!("{prefix}.{key}"), value).map(drop)
+/// Where a trailer's keys are written: `vehicle.trailer` (the one trailer) or
+/// `vehicle.trailers[i]` (a chain); formatted only when an error names a key.
+struct TrailerKeys {
+    index: usize,
+    single: bool,
 }
 
-fn positive(prefix: &str, key: &str, value: f64, unit: &str) -> Result<()> {
-    validate::positive(&format!("{prefix}.{key}"), value, unit).map(drop)
+impl Display for TrailerKeys {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.single {
+            f.write_str("vehicle.trailer")
+        } else {
+            write!(f, "vehicle.trailers[{}]", self.index)
+        }
+    }
 }
 
-fn non_negative(prefix: &str, key: &str, value: f64, unit: &str) -> Result<()> {
-    validate::non_negative(&format!("{prefix}.{key}"), value, unit).map(drop)
+/// The dotted key `parent.key`, formatted only when an error names it (validating a vehicle
+/// allocates nothing).
+struct Dotted<'a>(&'a dyn Display, &'a str);
+
+impl Display for Dotted<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}.{}", self.0, self.1)
+    }
+}
+
+fn finite(prefix: &dyn Display, key: &str, value: f64) -> Result<()> {
+    validate::finite(Dotted(prefix, key), value).map(drop)
+}
+
+fn positive(prefix: &dyn Display, key: &str, value: f64, unit: &str) -> Result<()> {
+    validate::positive(Dotted(prefix, key), value, unit).map(drop)
+}
+
+fn non_negative(prefix: &dyn Display, key: &str, value: f64, unit: &str) -> Result<()> {
+    validate::non_negative(Dotted(prefix, key), value, unit).map(drop)
 }
 
 #[cfg(test)]

@@ -1,10 +1,42 @@
 //! What a user reads when a scenario is wrong, through the public API: the parser's messages in
-//! human words, short escaped excerpts, and the reference CSV's limits.
+//! human words, short escaped excerpts, the reference CSV's limits, and the vehicle's keys (named
+//! in an error, and costing nothing when the values are valid).
+
+use std::alloc::{GlobalAlloc, Layout as MemoryLayout, System};
+use std::cell::Cell;
 
 use ttmr_core::input::MAX_CSV_ROWS;
 use ttmr_core::scenario::decode_utf8;
 use ttmr_core::scenario::parse_reference_csv;
+use ttmr_core::vehicle::{Layout, Vehicle};
 use ttmr_core::Scenario;
+
+/// The system allocator, counting this thread's allocations (tests run on their own threads).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is passed on to the system allocator unchanged.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: MemoryLayout) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        System.alloc(layout)
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: MemoryLayout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+/// Allocations made on this thread so far.
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 fn message(text: &str) -> String {
     Scenario::from_toml_str(text)
@@ -109,5 +141,56 @@ fn a_reference_csv_quotes_short_escaped_cells_and_has_a_row_limit() {
     assert_eq!(
         parse_reference_csv(&fits).map(|r| r.len()),
         Ok(MAX_CSV_ROWS)
+    );
+}
+
+#[test]
+fn a_valid_vehicle_is_checked_without_a_string_and_a_bad_value_is_named_by_its_key() {
+    // A sweep or a fit builds thousands of vehicles: their keys are formatted only for an error
+    // (formatting them all cost 80 % of building a simulation).
+    let mut chain = Vehicle::paper(Layout::FourCasters);
+    let mut second = Vehicle::paper(Layout::FixedCasters).trailers[0].clone();
+    second.hitch_offset = 0.3;
+    chain.trailers.push(second.clone());
+    chain.trailers.push(second);
+    for vehicle in [
+        Vehicle::paper(Layout::FixedCasters),
+        Vehicle::paper(Layout::FourCasters),
+        chain.clone(),
+    ] {
+        let before = allocations();
+        let outcome = vehicle.validate();
+        let made = allocations() - before;
+        assert!(outcome.is_ok(), "{outcome:?}");
+        assert_eq!(made, 0, "validating a valid vehicle made {made} allocations");
+    }
+    let mut one = Vehicle::paper(Layout::FixedCasters);
+    one.trailers[0].body_mass = -3.0;
+    chain.trailers[2].caster.trail = 0.0;
+    chain.trailers[1].hitch_offset = f64::NAN;
+    let mut robot = Vehicle::paper(Layout::FixedCasters);
+    robot.robot.wheel_friction = -1.0;
+    let cases = [
+        (one, "vehicle.trailer.body_mass = -3: must be > 0 kg"),
+        (
+            chain,
+            "vehicle.trailers[1].hitch_offset = NaN: must be > 0 m (behind the previous \
+             trailer's n)",
+        ),
+        (robot, "vehicle.robot.wheel_friction = -1: must be ≥ 0 N·m·s"),
+    ];
+    for (vehicle, expected) in cases {
+        let error = vehicle.validate().expect_err("a bad value");
+        assert_eq!(error.to_string(), expected);
+    }
+    let mut chain = Vehicle::paper(Layout::FixedCasters);
+    let mut second = chain.trailers[0].clone();
+    second.hitch_offset = 0.3;
+    second.caster.trail = 0.0;
+    chain.trailers.push(second);
+    assert_eq!(
+        chain.validate().expect_err("a bad trail").to_string(),
+        "vehicle.trailers[1].caster.trail = 0: must be ≥ 1e-6 m (the wheel must trail its \
+         kingpin; Ψ̇ divides by d_cw)"
     );
 }

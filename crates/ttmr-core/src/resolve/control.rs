@@ -36,10 +36,11 @@ fn build_schedule(segments: &[ScheduleSegment], torque: bool) -> Result<Schedule
     };
     let mut previous = 0.0;
     for (i, s) in segments.iter().enumerate() {
-        let field = format!("control.segments[{i}]");
+        // Named only in an error: a schedule of many segments costs no strings.
+        let field = || format!("control.segments[{i}]");
         if !(s.until.is_finite() && s.until > previous) {
             return Err(Error::invalid(
-                format!("{field}.until"),
+                format!("{}.until", field()),
                 s.until,
                 format!("must be finite and greater than the previous end ({previous} s)"),
             ));
@@ -51,15 +52,19 @@ fn build_schedule(segments: &[ScheduleSegment], torque: bool) -> Result<Schedule
         };
         if let Some(other) = other {
             return Err(Error::scenario(format!(
-                "{field}.{other} does not apply to a {kind} (use {key})"
+                "{}.{other} does not apply to a {kind} (use {key})",
+                field()
             )));
         }
         let Some(value) = value else {
-            return Err(Error::scenario(format!("{field} needs {key} = [.., ..]")));
+            return Err(Error::scenario(format!(
+                "{} needs {key} = [.., ..]",
+                field()
+            )));
         };
         if value.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid(
-                format!("{field}.{key}"),
+                format!("{}.{key}", field()),
                 format!("{value:?}"),
                 "must be finite",
             ));

@@ -23,8 +23,12 @@ pub(super) fn initial_state(
     let vehicle = model.vehicle();
     let layout = model.layout();
     let finite = |field: &str, v: Option<f64>| -> Result<Option<f64>> {
-        v.map(|x| check(&format!("initial.{field}"), x, "must be finite", |_| true))
-            .transpose()
+        v.map(|x| {
+            check(format_args!("initial.{field}"), x, "must be finite", |_| {
+                true
+            })
+        })
+        .transpose()
     };
     let hitch_angles: Vec<f64> = match (&init.hitch_angle, &init.hitch_angles) {
         (Some(_), Some(_)) => {
