@@ -188,7 +188,7 @@ impl MppiSettings {
             for (j, p) in polygon.iter().enumerate() {
                 for (axis, v) in [("x", p.x), ("y", p.y)] {
                     check(
-                        &format!("control.obstacles[{i}][{j}].{axis}"),
+                        format_args!("control.obstacles[{i}][{j}].{axis}"),
                         v,
                         "must be finite, m",
                         |_| true,

@@ -162,7 +162,10 @@ fn a_valid_vehicle_is_checked_without_a_string_and_a_bad_value_is_named_by_its_k
         let outcome = vehicle.validate();
         let made = allocations() - before;
         assert!(outcome.is_ok(), "{outcome:?}");
-        assert_eq!(made, 0, "validating a valid vehicle made {made} allocations");
+        assert_eq!(
+            made, 0,
+            "validating a valid vehicle made {made} allocations"
+        );
     }
     let mut one = Vehicle::paper(Layout::FixedCasters);
     one.trailers[0].body_mass = -3.0;
@@ -177,7 +180,10 @@ fn a_valid_vehicle_is_checked_without_a_string_and_a_bad_value_is_named_by_its_k
             "vehicle.trailers[1].hitch_offset = NaN: must be > 0 m (behind the previous \
              trailer's n)",
         ),
-        (robot, "vehicle.robot.wheel_friction = -1: must be ≥ 0 N·m·s"),
+        (
+            robot,
+            "vehicle.robot.wheel_friction = -1: must be ≥ 0 N·m·s",
+        ),
     ];
     for (vehicle, expected) in cases {
         let error = vehicle.validate().expect_err("a bad value");
