@@ -222,6 +222,15 @@ fn batch(c: &mut Criterion) {
     group.finish();
 }
 
+fn build(c: &mut Criterion) {
+    // A run's set-up from a parsed scenario (`run_batch`, sweeps and fits build one per run):
+    // resolving, validating the vehicle, the model, the initial state and the controller.
+    let scenario = Scenario::from_toml_str(&scenario_text("paper-sharp-turns")).expect("scenario");
+    c.bench_function("simulation_new/paper-sharp-turns", |b| {
+        b.iter(|| Simulation::new(black_box(&scenario)).expect("simulation"))
+    });
+}
+
 fn runs(c: &mut Criterion) {
     // Every bundled scenario (scenarios/*.toml), as `ttmr run` would simulate it.
     let dir = format!("{}/scenarios", env!("CARGO_MANIFEST_DIR"));
@@ -273,6 +282,7 @@ criterion_group!(
     derivatives,
     steps,
     ticks,
+    build,
     runs,
     batch,
     fit
