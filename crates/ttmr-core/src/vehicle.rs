@@ -450,10 +450,13 @@ impl Vehicle {
 }
 
 /// Where a trailer's keys are written: `vehicle.trailer` (the one trailer) or
-/// `vehicle.trailers[i]` (a chain); formatted only when an error names a key.
-struct TrailerKeys {
-    index: usize,
-    single: bool,
+/// `vehicle.trailers[i]` (a chain); formatted only where a key is named. The one rule of a
+/// trailer's scenario keys (validation errors, parameter keys).
+pub(crate) struct TrailerKeys {
+    /// The trailer's place in the chain (0: the first, behind the robot).
+    pub index: usize,
+    /// Whether it is the vehicle's only trailer.
+    pub single: bool,
 }
 
 impl Display for TrailerKeys {

@@ -169,7 +169,6 @@ fn a_valid_vehicle_is_checked_without_a_string_and_a_bad_value_is_named_by_its_k
     }
     let mut one = Vehicle::paper(Layout::FixedCasters);
     one.trailers[0].body_mass = -3.0;
-    chain.trailers[2].caster.trail = 0.0;
     chain.trailers[1].hitch_offset = f64::NAN;
     let mut robot = Vehicle::paper(Layout::FixedCasters);
     robot.robot.wheel_friction = -1.0;

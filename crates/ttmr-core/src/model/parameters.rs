@@ -7,7 +7,7 @@ use serde::Serialize;
 use super::{Model, ParameterName, Swivel};
 use crate::error::{Error, Result};
 use crate::scalar::{Dual, Real};
-use crate::vehicle::Vehicle;
+use crate::vehicle::{TrailerKeys, Vehicle};
 
 /// One vehicle parameter: the robot's field (`trailer` = `None`) or trailer i's (`caster.` for
 /// its casters'), with the key it was named by.
@@ -56,17 +56,13 @@ pub fn parameter_keys(vehicle: &Vehicle) -> Vec<String> {
         .into_iter()
         .map(|f| format!("vehicle.robot.{f}"))
         .collect();
-    let chain = vehicle.trailers.len() > 1;
-    for (i, trailer) in vehicle.trailers.iter().enumerate() {
-        let prefix = if chain {
-            format!("vehicle.trailers[{i}].")
-        } else {
-            "vehicle.trailer.".to_string()
-        };
+    let single = vehicle.trailers.len() == 1;
+    for (index, trailer) in vehicle.trailers.iter().enumerate() {
+        let prefix = TrailerKeys { index, single };
         keys.extend(
             numeric_fields(trailer)
                 .into_iter()
-                .map(|f| format!("{prefix}{f}")),
+                .map(|f| format!("{prefix}.{f}")),
         );
     }
     keys
