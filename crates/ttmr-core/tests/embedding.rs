@@ -871,12 +871,13 @@ fn batch_rollouts_equal_stepping_each_candidate() {
         .collect();
     let never = AtomicBool::new(false);
     let mut states = rollouts_equal_stepping(&stepper, &initial, &inputs, steps, blown);
-    // A set cancel flag stops the call.
+    // A set cancel flag stops the call, and the buffer holds no states after it.
     let cancelled = AtomicBool::new(true);
     assert!(matches!(
         stepper.rollouts(&initial, &inputs, steps, &cancelled, &mut states),
         Err(Error::Interrupted { .. })
     ));
+    assert!(states.is_empty(), "{} values after an error", states.len());
     // Bad inputs, by index.
     let refused = |inputs: &[Input], steps: usize| {
         stepper

@@ -5,6 +5,7 @@ use numpy::{PyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use rayon::prelude::*;
 use ttmr_core::stepper::{Input, Segment, Sensitivities, Stepper, Trajectory};
 use ttmr_core::Simulation;
 
@@ -51,11 +52,13 @@ fn one_input(
 }
 
 /// The inputs of `Stepper.rollouts` from a float array (candidates, steps, 2), each pair made an
-/// input by `kind`, and its first two dimensions (each at least 1).
+/// input by `kind` on `pool` (default: rayon's global pool), and its first two dimensions (each
+/// at least 1).
 fn candidate_inputs(
     py: Python<'_>,
     value: &Bound<'_, PyAny>,
     kind: fn([f64; 2]) -> Input,
+    pool: Option<&rayon::ThreadPool>,
 ) -> PyResult<(Vec<Input>, [usize; 2])> {
     let array = py
         .import("numpy")?
@@ -70,13 +73,23 @@ fn candidate_inputs(
         .map_err(|_| PyTypeError::new_err("the inputs must be a float array"))?;
     match *array.shape() {
         [candidates, steps, 2] if candidates >= 1 && steps >= 1 => {
-            // One pass from NumPy's buffer to the inputs, no intermediate copy.
-            let inputs = array
+            // One pass from NumPy's buffer to the inputs, no intermediate copy, on the call's
+            // threads (the GIL held, so no Python code writes the buffer meanwhile): on one
+            // thread, the pass over fresh memory was ≈ 0.8 ms of a 1,024 × 100 call, serial
+            // before the parallel rollouts.
+            let values = array
                 .as_slice()
-                .map_err(|e| PyTypeError::new_err(e.to_string()))?
-                .chunks_exact(2)
-                .map(|v| kind([v[0], v[1]]))
-                .collect();
+                .map_err(|e| PyTypeError::new_err(e.to_string()))?;
+            let convert = || {
+                values
+                    .par_chunks_exact(2)
+                    .map(|v| kind([v[0], v[1]]))
+                    .collect()
+            };
+            let inputs = match pool {
+                Some(pool) => pool.install(convert),
+                None => convert(),
+            };
             Ok((inputs, [candidates, steps]))
         }
         ref other => {
@@ -298,12 +311,12 @@ impl PyStepper {
                      of [tau_left, tau_right] (N·m) or [v_q, omega_q] (m/s, rad/s)",
                 )),
             };
-        let (inputs, [candidates, steps]) = candidate_inputs(py, values, kind)?;
+        let pool = thread_pool(threads)?;
+        let (inputs, [candidates, steps]) = candidate_inputs(py, values, kind, pool.as_ref())?;
         let initial = match state {
             Some(s) => floats(s, "state")?,
             None => self.stepper.state().to_vec(),
         };
-        let pool = thread_pool(threads)?;
         let stepper = &self.stepper;
         let states = interruptible(py, |cancel| {
             guarded(|| {

@@ -13,6 +13,7 @@
 //! same inputs on every call and thread (no randomness, no data-dependent parallelism). See
 //! docs/embedding.md.
 
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -273,7 +274,8 @@ impl Stepper {
     /// step k. Writes every candidate's initial state and its state after every step into
     /// `states`, cleared and resized to candidates × (steps + 1) × n (candidate after candidate,
     /// layout order), and returns the candidates that failed: a candidate whose state turns
-    /// non-finite keeps its states up to the failure and NaN after it.
+    /// non-finite keeps its states up to the failure and NaN after it. After an error `states`
+    /// is empty.
     ///
     /// With the `parallel` feature the candidates run on the current rayon pool. Each candidate
     /// starts from a copy of the stepper's inner-loop memory, as [`Stepper::rollout`] does, and
@@ -292,6 +294,9 @@ impl Stepper {
         cancel: &AtomicBool,
         states: &mut Vec<f64>,
     ) -> Result<Vec<usize>> {
+        // The elements of an earlier call stay initialised in the buffer after `clear`.
+        let written = states.len();
+        states.clear();
         let state = full_state(&self.model, initial_state)?;
         if steps == 0 || inputs.is_empty() || inputs.len() % steps != 0 {
             return Err(Error::invalid(
@@ -311,15 +316,13 @@ impl Stepper {
         }
         let dim = self.model.layout().len();
         let len = inputs.len() / steps * (steps + 1) * dim;
-        // The candidates' threads write their own rows (a failed candidate's NaN from its
-        // failure on), each once, so a new buffer is first touched in parallel, not by this
-        // thread: it comes zeroed from the allocator (pages mapped as they are written).
+        // A new buffer is zeroed group by group on the groups' threads (`as_rows`), not by this
+        // one: a zeroing pass here (a `calloc` of reused memory is a `memset`) was the serial
+        // part of a two-thread call. A buffer of an earlier call as long is not zeroed again.
         if states.capacity() < len {
-            *states = vec![0.0; len];
-        } else {
-            states.resize(len, 0.0);
+            *states = Vec::with_capacity(len);
         }
-        with_sizes(
+        let failed = with_sizes(
             self.model.layout(),
             Candidates {
                 stepper: self,
@@ -327,9 +330,14 @@ impl Stepper {
                 inputs,
                 steps,
                 cancel,
-                states,
+                states: &mut states.spare_capacity_mut()[..len],
+                written: written >= len,
             },
-        )
+        )?;
+        // SAFETY: the call succeeded, so every group ran and its rows went through `as_rows`:
+        // all `len` elements are initialised (capacity ≥ len above).
+        unsafe { states.set_len(len) };
+        Ok(failed)
     }
 
     /// Rolls out closed-loop tracking of `reference` from `initial_state` for `horizon` seconds:
@@ -550,7 +558,9 @@ struct Candidates<'a> {
     inputs: &'a [Input],
     steps: usize,
     cancel: &'a AtomicBool,
-    states: &'a mut [f64],
+    states: &'a mut [MaybeUninit<f64>],
+    /// Every element of `states` holds an earlier call's value (see `as_rows`).
+    written: bool,
 }
 
 impl SizedCall for Candidates<'_> {
@@ -564,6 +574,7 @@ impl SizedCall for Candidates<'_> {
             steps,
             cancel,
             states,
+            written,
         } = self;
         let dim = stepper.model.layout().len();
         let y = SVector::<f64, N>::from_fn(|i, _| state[i]);
@@ -603,7 +614,8 @@ impl SizedCall for Candidates<'_> {
         // where lanes pay, as wide as the CPU's registers (`LaneModel`).
         let lanes = LaneModel::for_model(&stepper.model);
         let width = lanes.as_ref().map_or(1, LaneModel::width);
-        let group = |(inputs, rows_of): (&[Input], &mut [f64])| -> Result<Vec<bool>> {
+        let group = |(inputs, rows_of): (&[Input], &mut [MaybeUninit<f64>])| -> Result<Vec<bool>> {
+            let rows_of = as_rows(rows_of, written);
             let torques = inputs.iter().all(|i| matches!(i, Input::Torque(_)));
             match &lanes {
                 Some(lanes) if torques && inputs.len() == width * steps => {
@@ -643,6 +655,18 @@ impl SizedCall for Candidates<'_> {
             .filter_map(|(c, &f)| f.then_some(c))
             .collect())
     }
+}
+
+/// `rows` as the `f64`s they hold, set to zero first unless they were `written` by an earlier
+/// call: the thread that rolls out a group of candidates initialises the group's rows just
+/// before it writes them (in its cache).
+fn as_rows(rows: &mut [MaybeUninit<f64>], written: bool) -> &mut [f64] {
+    if !written {
+        rows.fill(MaybeUninit::new(0.0));
+    }
+    // SAFETY: every element is initialised (just now, or by the earlier call whose values the
+    // cleared buffer still holds), and `MaybeUninit<f64>` has the layout of `f64`.
+    unsafe { &mut *(rows as *mut [MaybeUninit<f64>] as *mut [f64]) }
 }
 
 /// A replay at the layout's sizes.
