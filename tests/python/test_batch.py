@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import time
 
@@ -9,6 +11,7 @@ import numpy as np
 import pytest
 
 import ttmr
+from support import short
 
 
 def assert_identical(a: ttmr.Result, b: ttmr.Result) -> None:
@@ -124,3 +127,40 @@ def test_run_releases_the_gil(paper_circle):
         stop.set()
         thread.join()
     assert during > 10_000
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+def test_a_child_forked_after_parallel_calls_runs_its_own(paper_circle):
+    # multiprocessing forks by default on Linux, and a forked child has none of its parent's
+    # threads: on rayon's global pool its first parallel call waited for them forever.
+    scenario = short(paper_circle, 0.5)
+    stepper = ttmr.Stepper(scenario)
+    torques = np.full((8, 5, 2), 0.3)
+
+    def calls():
+        batch = ttmr.run_batch([scenario] * 3)
+        _, states = stepper.rollouts(torque=torques)
+        _, again = stepper.rollouts(torque=torques, threads=2)
+        return [r["x_n"] for r in batch] + [states, again]
+
+    expected = calls()
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: report and leave without running pytest's exit handlers
+        try:
+            same = all(np.array_equal(a, b) for a, b in zip(calls(), expected))
+            os.write(write, b"same" if same else b"different")
+        except BaseException as e:  # noqa: BLE001 - reported to the parent
+            os.write(write, repr(e).encode()[:200])
+        finally:
+            os._exit(0)
+    os.close(write)
+    deadline = time.monotonic() + 60.0
+    while not os.waitpid(pid, os.WNOHANG)[0]:
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            pytest.fail("the forked child's parallel calls did not finish in 60 s")
+        time.sleep(0.02)
+    with os.fdopen(read, "rb") as answer:
+        assert answer.read() == b"same"

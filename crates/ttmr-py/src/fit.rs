@@ -16,6 +16,7 @@ use ttmr_core::Error;
 use crate::convert::{matrix, vector};
 use crate::error::guarded;
 use crate::interrupt::interruptible;
+use crate::pool::thread_pool;
 use crate::scenario::PyScenario;
 
 /// A log as the facade passes it: its source (a path, `logs[0]`), its column names (one of
@@ -89,35 +90,38 @@ pub fn _fit<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let base = scenario.inner.clone();
     let loss = loss.to_string();
+    let pool = thread_pool(None)?;
     let report = interruptible(py, move |cancel| {
-        guarded(|| {
-            let settings = FitSettings {
-                segment,
-                dt,
-                loss: parse_loss(&loss)?,
-                huber,
-                max_iterations,
-                tolerance,
-            };
-            let logs = logs
-                .into_iter()
-                .map(|(source, names, data)| Log::from_columns(&source, names, data))
-                .collect::<Result<Vec<_>, _>>()?;
-            let parameters = parameters
-                .into_iter()
-                .map(|(key, lower, upper)| FitParameter { key, lower, upper })
-                .collect();
-            let noise = match noise {
-                Some(noise) => noise,
-                None => default_noise(&logs)?,
-            };
-            let fit = Fit::new(base, logs, parameters, &noise, settings)?;
-            fit.run(&mut |_| {
-                if cancel.load(Ordering::Relaxed) {
-                    ControlFlow::Break(())
-                } else {
-                    ControlFlow::Continue(())
-                }
+        pool.install(|| {
+            guarded(|| {
+                let settings = FitSettings {
+                    segment,
+                    dt,
+                    loss: parse_loss(&loss)?,
+                    huber,
+                    max_iterations,
+                    tolerance,
+                };
+                let logs = logs
+                    .into_iter()
+                    .map(|(source, names, data)| Log::from_columns(&source, names, data))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let parameters = parameters
+                    .into_iter()
+                    .map(|(key, lower, upper)| FitParameter { key, lower, upper })
+                    .collect();
+                let noise = match noise {
+                    Some(noise) => noise,
+                    None => default_noise(&logs)?,
+                };
+                let fit = Fit::new(base, logs, parameters, &noise, settings)?;
+                fit.run(&mut |_| {
+                    if cancel.load(Ordering::Relaxed) {
+                        ControlFlow::Break(())
+                    } else {
+                        ControlFlow::Continue(())
+                    }
+                })
             })
         })
     })?

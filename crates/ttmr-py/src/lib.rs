@@ -11,6 +11,7 @@ mod input;
 mod interrupt;
 mod model;
 mod mppi;
+mod pool;
 mod record;
 mod run;
 mod scenario;

@@ -10,6 +10,7 @@ use ttmr_core::Simulation;
 
 use crate::convert::{array, floats, polygons, vector};
 use crate::error::core;
+use crate::pool::thread_pool;
 use crate::scenario::PyScenario;
 
 /// The MPPI planner of a scenario with `[control] type = "mppi"`: its settings and map, the
@@ -62,8 +63,9 @@ impl PyPlanner {
             return Err(PyValueError::new_err(format!("t must be finite, got {t}")));
         }
         let planner = &mut self.planner;
+        let pool = thread_pool(None)?;
         let command = py
-            .detach(|| crate::error::guarded(|| planner.plan(t, &state)))
+            .detach(|| pool.install(|| crate::error::guarded(|| planner.plan(t, &state))))
             .map_err(|failure| failure.into_py_err(py))?;
         Ok(vector(py, &[command[0], command[1]]))
     }

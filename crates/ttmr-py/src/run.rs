@@ -3,7 +3,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 use rayon::prelude::*;
@@ -12,6 +12,7 @@ use ttmr_core::{Error, Scenario, Simulation};
 use crate::convert::type_name;
 use crate::error::{guarded, Failure};
 use crate::interrupt::{interruptible, until};
+use crate::pool::thread_pool;
 use crate::record::PyRecord;
 use crate::scenario::PyScenario;
 
@@ -38,7 +39,10 @@ fn simulate(scenario: &Scenario, cancel: &AtomicBool) -> Result<PyRecord, Failur
 #[pyfunction]
 pub fn run(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> PyResult<PyRecord> {
     let scenario = scenario.inner.clone();
-    interruptible(py, |cancel| simulate(&scenario, cancel))?.map_err(|f| f.into_py_err(py))
+    // On the wheel's pool, not rayon's global one: an MPPI controller's samples run in parallel.
+    let pool = thread_pool(None)?;
+    interruptible(py, |cancel| pool.install(|| simulate(&scenario, cancel)))?
+        .map_err(|f| f.into_py_err(py))
 }
 
 /// Runs many scenarios in parallel (rayon, GIL released) and returns their results in input
@@ -76,11 +80,7 @@ pub fn run_batch<'py>(
     }
     let pool = thread_pool(threads)?;
     let outcomes: Vec<Result<PyRecord, Failure>> = interruptible(py, |cancel| {
-        let all = || inputs.par_iter().map(|s| simulate(s, cancel)).collect();
-        match &pool {
-            Some(pool) => pool.install(all),
-            None => all(),
-        }
+        pool.install(|| inputs.par_iter().map(|s| simulate(s, cancel)).collect())
     })?;
     let results = PyList::empty(py);
     for outcome in outcomes {
@@ -93,18 +93,4 @@ pub fn run_batch<'py>(
         }
     }
     Ok(results)
-}
-
-/// The pool of a call's `threads` argument: `None` for rayon's global pool (one thread per
-/// core), else a pool of that many threads; fewer than one is a ValueError.
-pub(crate) fn thread_pool(threads: Option<i64>) -> PyResult<Option<rayon::ThreadPool>> {
-    match threads {
-        None => Ok(None),
-        Some(n) if n >= 1 => ttmr_core::sweep::thread_pool(Some(n as usize))
-            .map(Some)
-            .map_err(|e| PyRuntimeError::new_err(e.to_string())),
-        Some(n) => Err(PyValueError::new_err(format!(
-            "threads must be at least 1, got {n}"
-        ))),
-    }
 }

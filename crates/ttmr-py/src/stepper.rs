@@ -12,7 +12,7 @@ use ttmr_core::Simulation;
 use crate::convert::{array, floats, matrix, type_name, vector};
 use crate::error::{core, guarded};
 use crate::interrupt::interruptible;
-use crate::run::thread_pool;
+use crate::pool::thread_pool;
 use crate::scenario::PyScenario;
 
 /// One vehicle advanced by fixed RK4 steps (the scenario's `integrator.dt`, inner loop and
@@ -52,13 +52,12 @@ fn one_input(
 }
 
 /// The inputs of `Stepper.rollouts` from a float array (candidates, steps, 2), each pair made an
-/// input by `kind` on `pool` (default: rayon's global pool), and its first two dimensions (each
-/// at least 1).
+/// input by `kind` on `pool`, and its first two dimensions (each at least 1).
 fn candidate_inputs(
     py: Python<'_>,
     value: &Bound<'_, PyAny>,
     kind: fn([f64; 2]) -> Input,
-    pool: Option<&rayon::ThreadPool>,
+    pool: &rayon::ThreadPool,
 ) -> PyResult<(Vec<Input>, [usize; 2])> {
     let array = py
         .import("numpy")?
@@ -80,16 +79,12 @@ fn candidate_inputs(
             let values = array
                 .as_slice()
                 .map_err(|e| PyTypeError::new_err(e.to_string()))?;
-            let convert = || {
+            let inputs = pool.install(|| {
                 values
                     .par_chunks_exact(2)
                     .map(|v| kind([v[0], v[1]]))
                     .collect()
-            };
-            let inputs = match pool {
-                Some(pool) => pool.install(convert),
-                None => convert(),
-            };
+            });
             Ok((inputs, [candidates, steps]))
         }
         ref other => {
@@ -312,7 +307,7 @@ impl PyStepper {
                 )),
             };
         let pool = thread_pool(threads)?;
-        let (inputs, [candidates, steps]) = candidate_inputs(py, values, kind, pool.as_ref())?;
+        let (inputs, [candidates, steps]) = candidate_inputs(py, values, kind, &pool)?;
         let initial = match state {
             Some(s) => floats(s, "state")?,
             None => self.stepper.state().to_vec(),
@@ -320,16 +315,12 @@ impl PyStepper {
         let stepper = &self.stepper;
         let states = interruptible(py, |cancel| {
             guarded(|| {
-                let all = || {
+                pool.install(|| {
                     let mut states = Vec::new();
                     stepper
                         .rollouts(&initial, &inputs, steps, cancel, &mut states)
                         .map(|_| states)
-                };
-                match &pool {
-                    Some(pool) => pool.install(all),
-                    None => all(),
-                }
+                })
             })
         })?
         .map_err(|f| f.into_py_err(py))?;

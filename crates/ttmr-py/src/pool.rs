@@ -1,0 +1,77 @@
+//! The rayon pools the wheel's calls run on: kept from call to call, and owned by the process
+//! that made them, so that a child forked after a parallel call does not wait on its parent's
+//! threads.
+
+use std::sync::{Arc, Mutex, PoisonError};
+
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use rayon::ThreadPool;
+
+/// Pools kept per process (by `threads`; `None` is the default size): a planner calling
+/// `Stepper.rollouts(threads=2)` at 50 Hz should not start two threads every cycle.
+const KEPT: usize = 4;
+
+/// The kept pools, and the process they belong to.
+struct Kept {
+    process: u32,
+    pools: Vec<(Option<usize>, Arc<ThreadPool>)>,
+}
+
+static KEPT_POOLS: Mutex<Kept> = Mutex::new(Kept {
+    process: 0,
+    pools: Vec::new(),
+});
+
+/// The pool of a call's `threads` argument: that many threads, or (`None`) one per core or
+/// `RAYON_NUM_THREADS`; fewer than one is a ValueError. Every parallel call of the wheel runs on
+/// one of these, never on rayon's global pool: a child forked after a parallel call (what
+/// `multiprocessing` does by default on Linux) has none of its parent's threads, and would wait
+/// for them forever (test `test_a_child_forked_after_parallel_calls_runs_its_own`).
+pub(crate) fn thread_pool(threads: Option<i64>) -> PyResult<Arc<ThreadPool>> {
+    let count = match threads {
+        None => None,
+        Some(n) if n >= 1 => Some(n as usize),
+        Some(n) => {
+            return Err(PyValueError::new_err(format!(
+                "threads must be at least 1, got {n}"
+            )))
+        }
+    };
+    let process = std::process::id();
+    if let Some(pool) = kept(process, count, None) {
+        return Ok(pool);
+    }
+    // Started outside the lock: a fork while it is held would leave the child's copy locked.
+    let pool = ttmr_core::sweep::thread_pool(count)
+        .map(Arc::new)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(kept(process, count, Some(pool)).expect("a pool given is kept or returned"))
+}
+
+/// The kept pool of `count` threads in `process`, keeping `new` if there is none (and returning
+/// it); `None` if there is none and no `new`.
+fn kept(
+    process: u32,
+    count: Option<usize>,
+    new: Option<Arc<ThreadPool>>,
+) -> Option<Arc<ThreadPool>> {
+    let mut kept = KEPT_POOLS.lock().unwrap_or_else(PoisonError::into_inner);
+    if kept.process != process {
+        // A forked child: the parent's pools have no threads here. They are leaked, not
+        // dropped, since dropping one signals its threads through locks they may have held.
+        for (_, pool) in kept.pools.drain(..) {
+            std::mem::forget(pool);
+        }
+        kept.process = process;
+    }
+    if let Some((_, pool)) = kept.pools.iter().find(|(n, _)| *n == count) {
+        return Some(Arc::clone(pool));
+    }
+    let new = new?;
+    if kept.pools.len() == KEPT {
+        kept.pools.remove(0);
+    }
+    kept.pools.push((count, Arc::clone(&new)));
+    Some(new)
+}
