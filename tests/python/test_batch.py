@@ -164,3 +164,23 @@ def test_a_child_forked_after_parallel_calls_runs_its_own(paper_circle):
         time.sleep(0.02)
     with os.fdopen(read, "rb") as answer:
         assert answer.read() == b"same"
+
+
+def test_thread_counts_outside_1_to_256_are_refused_before_any_thread_starts(paper_circle):
+    study = ttmr.Sweep.from_toml(
+        "samples = 2\n[scenario]\nname = 'tiny'\n[scenario.stop]\nt_end = 0.1\n"
+        "[[vary]]\nkey = 'vehicle.robot.body_mass'\nvalues = [40.0, 50.0]\n"
+    )
+    stepper = ttmr.Stepper(paper_circle)
+    torques = np.full((2, 3, 2), 0.3)
+    calls = {
+        "run_batch": lambda n: ttmr.run_batch([paper_circle], threads=n),
+        "rollouts": lambda n: stepper.rollouts(torque=torques, threads=n),
+        "Sweep.run_rows": lambda n: study.run_rows(threads=n),
+    }
+    for name, call in calls.items():
+        for n, rule in [(0, "at least 1, got 0"), (-3, "at least 1, got -3"),
+                        (257, "at most 256 .*, got 257"), (10**9, "at most 256")]:
+            with pytest.raises(ValueError, match=f"threads must be {rule}"):
+                call(n)
+        call(256 if name == "rollouts" else 2)  # the largest count runs

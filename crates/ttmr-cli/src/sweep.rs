@@ -13,7 +13,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use ttmr_core::sweep::{RunRow, Sweep, METRICS};
+use ttmr_core::sweep::{RunRow, Sweep, MAX_THREADS, METRICS};
 use ttmr_core::Record;
 
 use crate::error::CliError;
@@ -31,9 +31,6 @@ pub const SWEEP_FILE: &str = "sweep.json";
 pub const TRAJECTORIES_DIR: &str = "trajectories";
 /// The last column of runs.csv: whether the run jackknifed (`true`/`false`).
 pub const JACKKNIFED: &str = "jackknifed";
-/// Most worker threads a sweep starts, whatever `--threads` says (more only cost start-up time:
-/// the runs are CPU-bound).
-pub const MAX_THREADS: usize = 256;
 
 /// What `ttmr sweep` was asked to do.
 pub struct Request<'a> {

@@ -146,3 +146,16 @@ fn a_base_over_the_size_limit_is_refused() {
          (16777216 bytes) a scenario file may have"
     );
 }
+
+#[cfg(feature = "parallel")]
+#[test]
+fn more_threads_than_the_limit_is_an_error_before_any_starts() {
+    use ttmr_core::sweep::{thread_pool, MAX_THREADS};
+    let message = thread_pool(Some(MAX_THREADS + 1)).unwrap_err().to_string();
+    assert!(
+        message.contains("threads") && message.contains("257") && message.contains("at most 256"),
+        "{message}"
+    );
+    assert!(thread_pool(Some(usize::MAX)).is_err());
+    assert_eq!(thread_pool(Some(2)).unwrap().current_num_threads(), 2);
+}

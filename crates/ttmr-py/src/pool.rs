@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::ThreadPool;
+use ttmr_core::sweep::MAX_THREADS;
 
 /// Pools kept per process (by `threads`; `None` is the default size): a planner calling
 /// `Stepper.rollouts(threads=2)` at 50 Hz should not start two threads every cycle.
@@ -23,21 +24,27 @@ static KEPT_POOLS: Mutex<Kept> = Mutex::new(Kept {
     pools: Vec::new(),
 });
 
+/// A call's `threads` argument checked: from 1 to [`MAX_THREADS`] (256), else a ValueError.
+pub(crate) fn thread_count(threads: Option<i64>) -> PyResult<Option<usize>> {
+    match threads {
+        None => Ok(None),
+        Some(n) if n < 1 => Err(PyValueError::new_err(format!(
+            "threads must be at least 1, got {n}"
+        ))),
+        Some(n) if n > MAX_THREADS as i64 => Err(PyValueError::new_err(format!(
+            "threads must be at most {MAX_THREADS} (the most ttmr starts), got {n}"
+        ))),
+        Some(n) => Ok(Some(n as usize)),
+    }
+}
+
 /// The pool of a call's `threads` argument: that many threads, or (`None`) one per core or
-/// `RAYON_NUM_THREADS`; fewer than one is a ValueError. Every parallel call of the wheel runs on
+/// `RAYON_NUM_THREADS`; checked by [`thread_count`]. Every parallel call of the wheel runs on
 /// one of these, never on rayon's global pool: a child forked after a parallel call (what
 /// `multiprocessing` does by default on Linux) has none of its parent's threads, and would wait
 /// for them forever (test `test_a_child_forked_after_parallel_calls_runs_its_own`).
 pub(crate) fn thread_pool(threads: Option<i64>) -> PyResult<Arc<ThreadPool>> {
-    let count = match threads {
-        None => None,
-        Some(n) if n >= 1 => Some(n as usize),
-        Some(n) => {
-            return Err(PyValueError::new_err(format!(
-                "threads must be at least 1, got {n}"
-            )))
-        }
-    };
+    let count = thread_count(threads)?;
     let process = std::process::id();
     if let Some(pool) = kept(process, count, None) {
         return Ok(pool);

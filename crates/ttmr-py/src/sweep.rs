@@ -14,6 +14,7 @@ use ttmr_core::Error;
 use crate::convert::{py_to_toml, toml_to_py};
 use crate::error::{core, guarded, to_py_err};
 use crate::interrupt::interruptible;
+use crate::pool::thread_count;
 use crate::scenario::{loader_in, PyScenario};
 
 /// A parameter sweep: a base scenario and the varied keys (docs/sweep.md). Pickles as
@@ -138,14 +139,12 @@ impl PySweep {
         &self,
         py: Python<'py>,
         runs: Option<Vec<usize>>,
-        threads: Option<usize>,
+        threads: Option<i64>,
     ) -> PyResult<Bound<'py, PyList>> {
+        let threads = thread_count(threads)?;
         let runs = runs.unwrap_or_else(|| (0..self.inner.len()).collect());
         for &run in &runs {
             self.check_run(run)?;
-        }
-        if threads == Some(0) {
-            return Err(PyValueError::new_err("threads must be at least 1"));
         }
         let rows = Mutex::new(Vec::with_capacity(runs.len()));
         let outcome = interruptible(py, |cancel| {

@@ -166,11 +166,21 @@ pub fn run_batch_until(
     stopped.result().map(|()| results)
 }
 
+/// Most threads a pool starts (more only cost start-up time and memory: the work is CPU-bound).
+pub const MAX_THREADS: usize = 256;
+
 /// A rayon pool of `threads` threads (None: one per core, or RAYON_NUM_THREADS), the one place
-/// every parallel front end gets its threads from.
+/// every parallel front end gets its threads from; more than [`MAX_THREADS`] is an error.
 pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
+        if n > MAX_THREADS {
+            return Err(Error::invalid(
+                "threads",
+                n,
+                format!("at most {MAX_THREADS}, the most ttmr starts"),
+            ));
+        }
         builder = builder.num_threads(n.max(1));
     }
     builder
