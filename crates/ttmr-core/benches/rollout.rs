@@ -96,8 +96,9 @@ fn rollout(c: &mut Criterion) {
 }
 
 /// Issue 16's MPPI-sized batch through `Stepper::rollouts`: 1,024 candidates × 100 RK4 steps of
-/// 20 ms under their own torques, every state kept (one thread: the bench is built without the
-/// `parallel` feature). Fixed casters go two lanes at a time; four casters stay scalar.
+/// 20 ms under their own torques, every state kept, into a reused buffer: one thread, or rayon's
+/// global pool with `--features parallel`. Torques go through the lanes of `LaneModel` (four at
+/// a time with AVX2, else two on fixed casters).
 fn rollouts(c: &mut Criterion) {
     let mut group = c.benchmark_group("rollouts-1024x100-20ms");
     group.sample_size(10);
