@@ -183,6 +183,20 @@ def test_stepper_steps_rollouts_and_step_jacobians():
         stepper.rollout([{"until": 1.0, "tau": [1.0, 1.0], "v": [1.0, 0.0]}], 1.0)
 
 
+def test_large_rollouts_convert_their_inputs_on_several_threads_in_order():
+    # From 2**15 input pairs a thread each, the conversion of the array is split: 3 threads for
+    # 300 x 330 pairs. Each candidate's torques differ, so a chunk out of place would show.
+    stepper = ttmr.Stepper(ttmr.Scenario.from_toml(TORQUE_RUN))
+    rng = np.random.default_rng(3)
+    torques = 2.0 + 0.5 * rng.standard_normal((300, 330, 2))
+    _, split = stepper.rollouts(torque=torques, threads=3)
+    _, one = stepper.rollouts(torque=torques, threads=1)  # one thread converts them all
+    np.testing.assert_array_equal(split, one)
+    for b in (0, 99, 100, 199, 200, 299):  # candidates at the chunks' edges, stepped alone
+        _, alone = stepper.rollouts(torque=torques[b:b + 1], threads=1)
+        np.testing.assert_array_equal(split[b], alone[0], err_msg=f"candidate {b}")
+
+
 def test_stepper_rollouts_equal_stepping_every_candidate():
     scenario = ttmr.Scenario.from_toml(TORQUE_RUN)
     stepper = ttmr.Stepper(scenario)

@@ -1,11 +1,12 @@
 //! `ttmr.Stepper` (ttmr-core's `Stepper`: steps, rollouts and their exact derivatives, NumPy in
 //! and out) and `ttmr.sensitivity` (trajectory sensitivities of a scenario run).
 
+use std::mem::MaybeUninit;
+
 use numpy::{PyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rayon::prelude::*;
 use ttmr_core::stepper::{Input, Segment, Sensitivities, Stepper, Trajectory};
 use ttmr_core::Simulation;
 
@@ -52,12 +53,12 @@ fn one_input(
 }
 
 /// The inputs of `Stepper.rollouts` from a float array (candidates, steps, 2), each pair made an
-/// input by `kind` on `pool`, and its first two dimensions (each at least 1).
+/// input by `kind` on up to `threads` threads, and its first two dimensions (each at least 1).
 fn candidate_inputs(
     py: Python<'_>,
     value: &Bound<'_, PyAny>,
     kind: fn([f64; 2]) -> Input,
-    pool: &rayon::ThreadPool,
+    threads: usize,
 ) -> PyResult<(Vec<Input>, [usize; 2])> {
     let array = py
         .import("numpy")?
@@ -72,20 +73,10 @@ fn candidate_inputs(
         .map_err(|_| PyTypeError::new_err("the inputs must be a float array"))?;
     match *array.shape() {
         [candidates, steps, 2] if candidates >= 1 && steps >= 1 => {
-            // One pass from NumPy's buffer to the inputs, no intermediate copy, on the call's
-            // threads (the GIL held, so no Python code writes the buffer meanwhile): on one
-            // thread, the pass over fresh memory was ≈ 0.8 ms of a 1,024 × 100 call, serial
-            // before the parallel rollouts.
             let values = array
                 .as_slice()
                 .map_err(|e| PyTypeError::new_err(e.to_string()))?;
-            let inputs = pool.install(|| {
-                values
-                    .par_chunks_exact(2)
-                    .map(|v| kind([v[0], v[1]]))
-                    .collect()
-            });
-            Ok((inputs, [candidates, steps]))
+            Ok((to_inputs(values, kind, threads), [candidates, steps]))
         }
         ref other => {
             let dims: Vec<String> = other.iter().map(usize::to_string).collect();
@@ -97,6 +88,42 @@ fn candidate_inputs(
             )))
         }
     }
+}
+
+/// Fewest input pairs a conversion thread is started for (a start costs ≈ 30 µs).
+const PAIRS_PER_THREAD: usize = 1 << 15;
+
+/// `values` in pairs, each made an input by `kind`: one pass from NumPy's buffer to the inputs,
+/// split over up to `threads` threads of its own. On one thread this pass over new memory was
+/// ≈ 0.8 ms of a 1,024 × 100 call, serial before the parallel rollouts. The caller keeps the GIL
+/// (no Python code writes the buffer meanwhile), so the pass waits for no pool another call may
+/// be using.
+fn to_inputs(values: &[f64], kind: fn([f64; 2]) -> Input, threads: usize) -> Vec<Input> {
+    let pairs = values.len() / 2;
+    let threads = threads.min(pairs / PAIRS_PER_THREAD).max(1);
+    let per_thread = pairs.div_ceil(threads).max(1);
+    let mut inputs = Vec::with_capacity(pairs);
+    let fill = |slots: &mut [MaybeUninit<Input>], values: &[f64]| {
+        for (slot, v) in slots.iter_mut().zip(values.chunks_exact(2)) {
+            slot.write(kind([v[0], v[1]]));
+        }
+    };
+    std::thread::scope(|scope| {
+        let mut parts = inputs.spare_capacity_mut()[..pairs]
+            .chunks_mut(per_thread)
+            .zip(values.chunks(2 * per_thread));
+        let first = parts.next();
+        for (slots, values) in parts {
+            scope.spawn(move || fill(slots, values));
+        }
+        if let Some((slots, values)) = first {
+            fill(slots, values);
+        }
+    });
+    // SAFETY: the chunks cover the first `pairs` slots, and `fill` wrote each of them (a panic
+    // in a thread would have left `scope` before this line).
+    unsafe { inputs.set_len(pairs) };
+    inputs
 }
 
 /// Command segments from `[{"until": T, "tau": [..]} | {"until": T, "v": [..]}, …]` (the
@@ -307,7 +334,8 @@ impl PyStepper {
                 )),
             };
         let pool = thread_pool(threads)?;
-        let (inputs, [candidates, steps]) = candidate_inputs(py, values, kind, &pool)?;
+        let (inputs, [candidates, steps]) =
+            candidate_inputs(py, values, kind, pool.current_num_threads())?;
         let initial = match state {
             Some(s) => floats(s, "state")?,
             None => self.stepper.state().to_vec(),
