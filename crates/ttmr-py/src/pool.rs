@@ -2,7 +2,7 @@
 //! that made them, so that a child forked after a parallel call does not wait on its parent's
 //! threads.
 
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -46,39 +46,43 @@ pub(crate) fn thread_count(threads: Option<i64>) -> PyResult<Option<usize>> {
 pub(crate) fn thread_pool(threads: Option<i64>) -> PyResult<Arc<ThreadPool>> {
     let count = thread_count(threads)?;
     let process = std::process::id();
-    if let Some(pool) = kept(process, count, None) {
+    if let Some(pool) = find(&kept_in(process), count) {
         return Ok(pool);
     }
     // Started outside the lock: a fork while it is held would leave the child's copy locked.
     let pool = ttmr_core::sweep::thread_pool(count)
         .map(Arc::new)
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Ok(kept(process, count, Some(pool)).expect("a pool given is kept or returned"))
+    let mut kept = kept_in(process);
+    // Another thread may have kept one of this size meanwhile: that one is used.
+    if let Some(pool) = find(&kept, count) {
+        return Ok(pool);
+    }
+    if kept.pools.len() == KEPT {
+        kept.pools.remove(0);
+    }
+    kept.pools.push((count, Arc::clone(&pool)));
+    Ok(pool)
 }
 
-/// The kept pool of `count` threads in `process`, keeping `new` if there is none (and returning
-/// it); `None` if there is none and no `new`.
-fn kept(
-    process: u32,
-    count: Option<usize>,
-    new: Option<Arc<ThreadPool>>,
-) -> Option<Arc<ThreadPool>> {
+/// The kept pools of `process`, locked. In a forked child the parent's pools have no threads:
+/// they are leaked, not dropped, since dropping one signals its threads through locks they may
+/// have held.
+fn kept_in(process: u32) -> MutexGuard<'static, Kept> {
     let mut kept = KEPT_POOLS.lock().unwrap_or_else(PoisonError::into_inner);
     if kept.process != process {
-        // A forked child: the parent's pools have no threads here. They are leaked, not
-        // dropped, since dropping one signals its threads through locks they may have held.
         for (_, pool) in kept.pools.drain(..) {
             std::mem::forget(pool);
         }
         kept.process = process;
     }
-    if let Some((_, pool)) = kept.pools.iter().find(|(n, _)| *n == count) {
-        return Some(Arc::clone(pool));
-    }
-    let new = new?;
-    if kept.pools.len() == KEPT {
-        kept.pools.remove(0);
-    }
-    kept.pools.push((count, Arc::clone(&new)));
-    Some(new)
+    kept
+}
+
+/// The kept pool of `count` threads, if there is one.
+fn find(kept: &Kept, count: Option<usize>) -> Option<Arc<ThreadPool>> {
+    kept.pools
+        .iter()
+        .find(|(n, _)| *n == count)
+        .map(|(_, pool)| Arc::clone(pool))
 }
