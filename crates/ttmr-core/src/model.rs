@@ -31,7 +31,6 @@ mod single;
 pub use analysis::Terms;
 pub use derivatives::Jacobians;
 pub(crate) use derivatives::{input_seed, seeded, state_seed, with_dual_sizes, DualSizedCall};
-#[cfg(test)]
 pub(crate) use lanes::has_avx2;
 pub(crate) use lanes::LaneModel;
 pub use parameters::{

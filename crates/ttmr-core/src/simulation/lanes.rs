@@ -8,18 +8,20 @@
 //! alone, bit for bit (its wall time aside). A lane whose run ends (t_end, a jackknife, an
 //! error) takes the next run at once; the others do not wait.
 //!
-//! Not used by `run_batch` or sweeps: measured against the same runs one by one
-//! (docs/performance.md), the packing and unpacking around the scalar controllers cost what
-//! SSE2 lanes save (0.85–0.9×), and AVX2 builds gain 1.05–1.2×.
+//! Batches (`sweep::run_batch`, `Sweep::run_many`, the wheel's `run_batch`) run in lanes where
+//! the CPU has AVX2 ([`lanes_pay`]): there the lane model runs in one 256-bit register, and a
+//! lane run measured 1.2–1.5× the same runs one by one (docs/performance.md). With SSE2's two
+//! `f64` a register, the packing and unpacking around the scalar controllers cost what the
+//! lanes save (0.9–1.07×), so there batches run one by one.
 
 use std::ops::ControlFlow;
 
 use nalgebra::{SVector, Vector2};
 
 use crate::error::{Error, Result};
-use crate::integrate::rk4::rk4_stages;
+use crate::integrate::rk4::rk4;
 use crate::lanes::{lane, pack, Lanes};
-use crate::model::{Dynamics, Model};
+use crate::model::{has_avx2, Dynamics, Evaluation, Model};
 use crate::scenario::Method;
 use crate::state::{with_sizes, SizedCall};
 use crate::tick::{rk4_advanced, Decision};
@@ -29,6 +31,13 @@ use super::{Record, Simulation};
 
 /// Vehicles a lane run advances together.
 pub const LANES: usize = 4;
+
+/// Whether lane runs ([`run_all`]) are faster than the same runs one by one on this CPU: where
+/// it has AVX2, which the lane kernels are compiled for at run time (docs/performance.md,
+/// "Whole runs in lanes"). Batches use lanes only then.
+pub fn lanes_pay() -> bool {
+    has_avx2()
+}
 
 /// Runs `simulations` on this thread; result i is what `simulations[i].run_with_progress`
 /// gives, bit for bit except the wall time. Those that can share lanes with others (RK4,
@@ -129,6 +138,7 @@ impl SizedCall for LaneRun<'_, '_> {
         let mut first_stages = [SVector::<f64, N>::zeros(); LANES];
         let mut inputs = [Vector2::<f64>::zeros(); LANES];
         let mut steps = [0.0; LANES];
+        let kernels = Kernels { avx2: has_avx2() };
         loop {
             // Idle lanes take the next runs.
             let mut changed = false;
@@ -177,7 +187,7 @@ impl SizedCall for LaneRun<'_, '_> {
             };
             // Stage one: every lane's plant observed at once, then each lane decides.
             let packed = pack(&states);
-            let observed = lane_model.evaluate::<U, N, Lanes<LANES>>(&packed, &Vector2::zeros());
+            let observed = kernels.observe::<U, N>(lane_model, &packed);
             let layout = lane_model.layout();
             for (k, slot) in slots.iter_mut().enumerate() {
                 let Some(s) = slot.as_mut() else { continue };
@@ -214,9 +224,7 @@ impl SizedCall for LaneRun<'_, '_> {
                 Lanes(steps),
                 Lanes(steps.map(|h| h / 6.0)),
             ];
-            let mut rhs =
-                |_: f64, s: &SVector<Lanes<LANES>, N>| lane_model.state_derivative(s, &input);
-            let next = rk4_stages(&mut rhs, [0.0; 2], &packed, &pack(&first_stages), step);
+            let next = kernels.stages(lane_model, &packed, &pack(&first_stages), &input, step);
             for (k, slot) in slots.iter_mut().enumerate() {
                 let Some(s) = slot.as_mut() else { continue };
                 let Some((decision, t_next)) = s.decision.take() else {
@@ -252,4 +260,105 @@ impl SizedCall for LaneRun<'_, '_> {
             .map(|r| r.unwrap_or(Err(Error::Interrupted { t: 0.0 })))
             .collect()
     }
+}
+
+/// The two computations of a lane tick in lanes, compiled with AVX2 where the CPU has it
+/// (detected at run time): the model's one-trailer path is inlined into them
+/// ([`Model::evaluate_inlined`], [`Model::state_derivative_inlined`]), so its four lanes run
+/// in one 256-bit register instead of two SSE2 registers. Every lane operation is the same
+/// IEEE-754 operation either way (AVX2 adds no fused multiply-add), so the bits are the same.
+struct Kernels {
+    /// Whether the CPU has AVX2.
+    avx2: bool,
+}
+
+impl Kernels {
+    /// Every lane's plant at its state (zero input): the observation and the first RK4 stage.
+    fn observe<const U: usize, const N: usize>(
+        &self,
+        lane_model: &Model<Lanes<LANES>>,
+        state: &SVector<Lanes<LANES>, N>,
+    ) -> Evaluation<U, Lanes<LANES>> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is what `has_avx2()` detected on this CPU.
+            return unsafe { observe_avx2(lane_model, state) };
+        }
+        observe(lane_model, state)
+    }
+
+    /// RK4 stages two to four from `first_stage` under `input`, each lane with its own step
+    /// (`step` = [h/2, h, h/6]): what `rk4_step_from` gives each lane, bit for bit.
+    fn stages<const N: usize>(
+        &self,
+        lane_model: &Model<Lanes<LANES>>,
+        state: &SVector<Lanes<LANES>, N>,
+        first_stage: &SVector<Lanes<LANES>, N>,
+        input: &Vector2<Lanes<LANES>>,
+        step: [Lanes<LANES>; 3],
+    ) -> SVector<Lanes<LANES>, N> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `observe`.
+            return unsafe { stages_avx2(lane_model, state, first_stage, input, step) };
+        }
+        stages(lane_model, state, first_stage, input, step)
+    }
+}
+
+/// [`observe`] compiled with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn observe_avx2<const U: usize, const N: usize>(
+    lane_model: &Model<Lanes<LANES>>,
+    state: &SVector<Lanes<LANES>, N>,
+) -> Evaluation<U, Lanes<LANES>> {
+    observe(lane_model, state)
+}
+
+/// [`stages`] compiled with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn stages_avx2<const N: usize>(
+    lane_model: &Model<Lanes<LANES>>,
+    state: &SVector<Lanes<LANES>, N>,
+    first_stage: &SVector<Lanes<LANES>, N>,
+    input: &Vector2<Lanes<LANES>>,
+    step: [Lanes<LANES>; 3],
+) -> SVector<Lanes<LANES>, N> {
+    stages(lane_model, state, first_stage, input, step)
+}
+
+/// [`Kernels::observe`]'s body, always inlined (into the AVX2 function too).
+#[inline(always)]
+fn observe<const U: usize, const N: usize>(
+    lane_model: &Model<Lanes<LANES>>,
+    state: &SVector<Lanes<LANES>, N>,
+) -> Evaluation<U, Lanes<LANES>> {
+    lane_model.evaluate_inlined::<U, N, Lanes<LANES>>(state, &Vector2::zeros())
+}
+
+/// [`Kernels::stages`]'s body, always inlined: `rk4!` expands the model here (a closure
+/// would be compiled on its own, without AVX2).
+#[inline(always)]
+fn stages<const N: usize>(
+    lane_model: &Model<Lanes<LANES>>,
+    state: &SVector<Lanes<LANES>, N>,
+    first_stage: &SVector<Lanes<LANES>, N>,
+    input: &Vector2<Lanes<LANES>>,
+    step: [Lanes<LANES>; 3],
+) -> SVector<Lanes<LANES>, N> {
+    rk4!(
+        |_time, at| lane_model.state_derivative_inlined(at, input),
+        Some(*first_stage),
+        [0.0; 3],
+        state,
+        step
+    )
 }
