@@ -178,3 +178,24 @@ fn a_break_stops_every_lane_at_once() {
         "{calls} calls"
     );
 }
+
+#[cfg(feature = "parallel")]
+#[test]
+fn a_parallel_batch_equals_each_run_alone_on_one_and_two_threads() {
+    // `run_batch` puts tasks of consecutive runs through lanes where the CPU has AVX2
+    // (`lanes_pay`): three copies of the mixed batch (33 runs: tasks of 16 on one thread, 8 on
+    // two), so that runs of different lengths share a task's lanes and end out of order.
+    use ttmr_core::simulation::lanes_pay;
+    use ttmr_core::sweep::run_batch;
+    let batch: Vec<Simulation> = (0..3).flat_map(|_| mixed_batch()).collect();
+    let alone: Vec<Record> = batch.iter().map(|s| s.run().expect("runs")).collect();
+    for threads in [1, 2] {
+        let results = run_batch(&batch, Some(threads)).expect("no run stopped");
+        assert_eq!(results.len(), batch.len());
+        for (i, (result, alone)) in results.iter().zip(&alone).enumerate() {
+            let what = format!("{threads} threads, run {i}");
+            assert_same(result.as_ref().expect("runs"), alone, &what);
+        }
+    }
+    eprintln!("lanes pay on this CPU: {}", lanes_pay());
+}

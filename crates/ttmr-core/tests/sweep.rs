@@ -191,6 +191,67 @@ mod cancelling {
     }
 
     #[test]
+    fn a_sweep_in_lanes_gives_each_run_s_row_alone_with_failing_runs_among_them() {
+        // 8 masses × 5 samples = 40 runs: tasks of lanes on one and two threads (where the CPU
+        // has AVX2), every fourth mass invalid, so that runs that cannot be built sit between
+        // runs that share a task's lanes. Every row and every trajectory is the run's alone.
+        let masses = "[50.0, 60.0, 70.0, -5.0, 55.0, 65.0, 75.0, -1.0]";
+        let text = format!(
+            "base = \"base.toml\"\nsamples = 5\nseed = 7\n{TRAIL}\
+             [[vary]]\nkey = \"vehicle.robot.body_mass\"\nvalues = {masses}\n"
+        );
+        let s =
+            ttmr_core::sweep::Sweep::from_toml_str(&text, "study.toml", &|_| Ok(BASE.to_string()))
+                .expect("sweep");
+        assert_eq!(s.len(), 40);
+        let runs: Vec<usize> = (0..s.len()).collect();
+        for threads in [1, 2] {
+            let rows = Mutex::new(Vec::new());
+            s.run_many_recorded(&runs, Some(threads), &|row, record| {
+                rows.lock().expect("rows").push((row, record))
+            })
+            .expect("runs");
+            let mut rows = rows.into_inner().expect("rows");
+            rows.sort_by_key(|(row, _)| row.run);
+            assert_eq!(rows.len(), 40, "every run has a row");
+            let failed = rows.iter().filter(|(row, _)| row.error.is_some()).count();
+            assert_eq!(failed, 10, "the two invalid masses");
+            for (row, record) in &rows {
+                let alone = s.run(row.run);
+                assert_eq!(
+                    (&alone.parameters, alone.metrics().to_vec(), &alone.error),
+                    (&row.parameters, row.metrics().to_vec(), &row.error),
+                    "{threads} threads, run {}",
+                    row.run
+                );
+                let alone = s
+                    .scenario(row.run)
+                    .and_then(|scenario| Simulation::new(&scenario))
+                    .and_then(|simulation| simulation.run());
+                match (record, alone) {
+                    (Some(record), Ok(alone)) => {
+                        assert_eq!(record.columns, alone.columns);
+                        let bits = |r: &ttmr_core::Record| -> Vec<Vec<u64>> {
+                            r.data
+                                .iter()
+                                .map(|c| c.iter().map(|v| v.to_bits()).collect())
+                                .collect()
+                        };
+                        assert!(bits(record) == bits(&alone), "run {}: trajectory", row.run);
+                    }
+                    (None, Err(_)) => {}
+                    (record, alone) => panic!(
+                        "run {}: recorded {} in the sweep, alone {:?}",
+                        row.run,
+                        record.is_some(),
+                        alone.map(|_| ())
+                    ),
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_set_flag_starts_no_run() {
         let s = sweep(TRAIL).expect("sweep");
         let rows = Mutex::new(Vec::new());

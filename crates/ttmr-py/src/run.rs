@@ -7,6 +7,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 use rayon::prelude::*;
+use ttmr_core::sweep::run_batch_here;
 use ttmr_core::{Error, Scenario, Simulation};
 
 use crate::convert::type_name;
@@ -29,6 +30,51 @@ fn simulate(scenario: &Scenario, cancel: &AtomicBool) -> Result<PyRecord, Failur
         scenario: scenario.clone(),
         record,
     })
+}
+
+/// Builds and runs many scenarios on the pool this is called in; result i is
+/// `simulate(&scenarios[i], cancel)`'s. The runs go through the core's batch
+/// (`run_batch_here`: SIMD lanes where they pay). Should the core panic there (a bug), the
+/// runs are repeated one by one, so that only the failing run's result is the panic.
+fn simulate_all(scenarios: &[Scenario], cancel: &AtomicBool) -> Vec<Result<PyRecord, Failure>> {
+    let built: Vec<Result<Simulation, Failure>> = scenarios
+        .par_iter()
+        .map(|s| guarded(|| Simulation::new(s)))
+        .collect();
+    let ready: Vec<&Simulation> = built.iter().filter_map(|b| b.as_ref().ok()).collect();
+    let mut records = match guarded(|| Ok(run_batch_here(&ready, cancel))) {
+        Ok(records) => records
+            .into_iter()
+            .map(|r| r.map_err(Failure::Core))
+            .collect(),
+        Err(_) => ready
+            .par_iter()
+            .map(|s| {
+                guarded(|| {
+                    if cancel.load(Ordering::Relaxed) {
+                        return Err(Error::Interrupted { t: 0.0 });
+                    }
+                    s.run_with_progress(&mut until(cancel))
+                })
+            })
+            .collect::<Vec<_>>(),
+    }
+    .into_iter();
+    scenarios
+        .iter()
+        .zip(built)
+        .map(|(scenario, build)| {
+            build.and_then(|_| {
+                let record = records
+                    .next()
+                    .unwrap_or(Err(Failure::Core(Error::Interrupted { t: 0.0 })))?;
+                Ok(PyRecord {
+                    scenario: scenario.clone(),
+                    record,
+                })
+            })
+        })
+        .collect()
 }
 
 /// Runs a scenario to its end (or a jackknife event) and returns its `Result`. The GIL is
@@ -79,9 +125,8 @@ pub fn run_batch<'py>(
         inputs.push(scenario.get().inner.clone());
     }
     let pool = thread_pool(threads)?;
-    let outcomes: Vec<Result<PyRecord, Failure>> = interruptible(py, |cancel| {
-        pool.install(|| inputs.par_iter().map(|s| simulate(s, cancel)).collect())
-    })?;
+    let outcomes: Vec<Result<PyRecord, Failure>> =
+        interruptible(py, |cancel| pool.install(|| simulate_all(&inputs, cancel)))?;
     let results = PyList::empty(py);
     for outcome in outcomes {
         match outcome {

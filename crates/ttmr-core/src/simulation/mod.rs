@@ -28,7 +28,7 @@ use crate::state::{with_sizes, SizedCall};
 use crate::tick::advance;
 
 pub use events::{Event, EventKind};
-pub use lanes::{run_all, LANES};
+pub use lanes::{lanes_pay, run_all, LANES};
 pub use metrics::Summary;
 pub use record::{columns, trailer_column, Record};
 

@@ -8,7 +8,7 @@
 mod parallel;
 
 #[cfg(feature = "parallel")]
-pub use parallel::{run_batch, run_batch_until, thread_pool, MAX_THREADS};
+pub use parallel::{run_batch, run_batch_here, run_batch_until, thread_pool, MAX_THREADS};
 
 use serde::{Deserialize, Serialize};
 

@@ -5,8 +5,10 @@ use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
+use rayon::prelude::*;
+
 use crate::error::{Error, Result};
-use crate::simulation::{Record, Simulation};
+use crate::simulation::{lanes_pay, run_all, Record, Simulation, LANES};
 
 use super::{RunRow, Sweep};
 
@@ -55,43 +57,83 @@ impl Sweep {
         cancel: &AtomicBool,
         on_run: &(dyn Fn(RunRow, Option<Record>) + Sync),
     ) -> Result<()> {
-        use rayon::prelude::*;
         let stopped = Stopped::default();
         thread_pool(threads)?.install(|| {
-            runs.par_iter().for_each(|&run| {
+            runs.par_chunks(task_size(runs.len())).for_each(|task| {
                 if cancel.load(Ordering::Relaxed) {
                     stopped.at(0.0);
                     return;
                 }
-                let parameters = self.parameters(run);
-                let outcome = self
-                    .scenario(run)
-                    .and_then(|s| Simulation::new(&s))
-                    .and_then(|sim| sim.run_with_progress(&mut until(cancel)));
-                match outcome {
-                    Ok(record) => on_run(
-                        RunRow {
-                            run,
-                            parameters,
-                            summary: Some(record.summary.clone()),
-                            error: None,
-                        },
-                        Some(record),
-                    ),
-                    Err(Error::Interrupted { t }) => stopped.at(t),
-                    Err(e) => on_run(
-                        RunRow {
-                            run,
-                            parameters,
-                            summary: None,
-                            error: Some(e.to_string()),
-                        },
-                        None,
-                    ),
+                let built: Vec<Result<Simulation>> = task
+                    .iter()
+                    .map(|&run| self.scenario(run).and_then(|s| Simulation::new(&s)))
+                    .collect();
+                let mut outcomes = {
+                    let ready: Vec<&Simulation> =
+                        built.iter().filter_map(|b| b.as_ref().ok()).collect();
+                    run_task(&ready, cancel).into_iter()
+                };
+                for (&run, build) in task.iter().zip(built) {
+                    let outcome = build.and_then(|_| {
+                        outcomes
+                            .next()
+                            .unwrap_or(Err(Error::Interrupted { t: 0.0 }))
+                    });
+                    let parameters = self.parameters(run);
+                    match outcome {
+                        Ok(record) => on_run(
+                            RunRow {
+                                run,
+                                parameters,
+                                summary: Some(record.summary.clone()),
+                                error: None,
+                            },
+                            Some(record),
+                        ),
+                        Err(Error::Interrupted { t }) => stopped.at(t),
+                        Err(e) => on_run(
+                            RunRow {
+                                run,
+                                parameters,
+                                summary: None,
+                                error: Some(e.to_string()),
+                            },
+                            None,
+                        ),
+                    }
                 }
             })
         });
         stopped.result()
+    }
+}
+
+/// Most runs of one parallel task: four lanes' worth ([`LANES`] runs share the lanes of a
+/// task, on one thread, and each lane takes the task's next run when its own ends).
+const RUNS_PER_TASK: usize = 4 * LANES;
+
+/// Runs per task of a batch of `runs` on the current pool: one where lanes do not pay on this
+/// CPU ([`lanes_pay`]); else as many as leave each thread two tasks at least (so that the
+/// threads share the work out), at most [`RUNS_PER_TASK`], and one if that is fewer than
+/// [`LANES`] (a lane run of fewer vehicles than lanes does not pay).
+fn task_size(runs: usize) -> usize {
+    let threads = rayon::current_num_threads().max(1);
+    let size = (runs / (2 * threads)).min(RUNS_PER_TASK);
+    if lanes_pay() && size >= LANES {
+        size
+    } else {
+        1
+    }
+}
+
+/// One task's runs on this thread, in order, each stopped once `cancel` is set: a lone run by
+/// itself, more through [`run_all`] (which gives each what it gives alone, bit for bit but
+/// the wall time).
+fn run_task(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<Result<Record>> {
+    match simulations {
+        [_] if cancel.load(Ordering::Relaxed) => vec![Err(Error::Interrupted { t: 0.0 })],
+        [one] => vec![one.run_with_progress(&mut until(cancel))],
+        _ => run_all(simulations, &mut until(cancel)),
     }
 }
 
@@ -145,25 +187,30 @@ pub fn run_batch_until(
     threads: Option<usize>,
     cancel: &AtomicBool,
 ) -> Result<Vec<Result<Record>>> {
-    use rayon::prelude::*;
     let stopped = Stopped::default();
     let results = thread_pool(threads)?.install(|| {
-        simulations
-            .par_iter()
-            .map(|s| {
-                if cancel.load(Ordering::Relaxed) {
-                    stopped.at(0.0);
-                    return Err(Error::Interrupted { t: 0.0 });
-                }
-                let result = s.run_with_progress(&mut until(cancel));
-                if let Err(Error::Interrupted { t }) = result {
-                    stopped.at(t);
-                }
-                result
-            })
-            .collect()
+        let simulations: Vec<&Simulation> = simulations.iter().collect();
+        run_batch_here(&simulations, cancel)
     });
+    for result in &results {
+        if let Err(Error::Interrupted { t }) = result {
+            stopped.at(*t);
+        }
+    }
     stopped.result().map(|()| results)
+}
+
+/// The runs of [`run_batch_until`] on the rayon pool this is called in
+/// (`ThreadPool::install`), for front ends that keep their pools: result i is what
+/// `simulations[i]` gives alone (bit for bit but the wall time), [`Error::Interrupted`] for a
+/// run that `cancel` stopped or kept from starting. Where lanes pay on this CPU
+/// ([`lanes_pay`]), each thread runs tasks of consecutive runs through the lanes of
+/// [`run_all`]; else each run by itself.
+pub fn run_batch_here(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<Result<Record>> {
+    simulations
+        .par_chunks(task_size(simulations.len()))
+        .flat_map_iter(|task| run_task(task, cancel))
+        .collect()
 }
 
 /// Most threads a pool starts (more only cost start-up time and memory: the work is CPU-bound).
