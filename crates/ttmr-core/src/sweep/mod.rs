@@ -562,11 +562,16 @@ impl Sweep {
     /// Runs run `i` and also returns its trajectory (None when the run failed), for front ends
     /// that keep each run's trajectory.
     pub fn run_recorded(&self, run: usize) -> (RunRow, Option<Record>) {
-        let parameters = self.parameters(run);
         let outcome = self
             .scenario(run)
             .and_then(|s| Simulation::new(&s))
             .and_then(|sim| sim.run());
+        self.row_of(run, outcome)
+    }
+
+    /// The row of run `run` and its trajectory (None when it failed) from its outcome.
+    fn row_of(&self, run: usize, outcome: Result<Record>) -> (RunRow, Option<Record>) {
+        let parameters = self.parameters(run);
         match outcome {
             Ok(record) => (
                 RunRow {

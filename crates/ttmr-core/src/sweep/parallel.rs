@@ -79,27 +79,12 @@ impl Sweep {
                             .next()
                             .unwrap_or(Err(Error::Interrupted { t: 0.0 }))
                     });
-                    let parameters = self.parameters(run);
                     match outcome {
-                        Ok(record) => on_run(
-                            RunRow {
-                                run,
-                                parameters,
-                                summary: Some(record.summary.clone()),
-                                error: None,
-                            },
-                            Some(record),
-                        ),
                         Err(Error::Interrupted { t }) => stopped.at(t),
-                        Err(e) => on_run(
-                            RunRow {
-                                run,
-                                parameters,
-                                summary: None,
-                                error: Some(e.to_string()),
-                            },
-                            None,
-                        ),
+                        outcome => {
+                            let (row, record) = self.row_of(run, outcome);
+                            on_run(row, record)
+                        }
                     }
                 }
             })
