@@ -182,8 +182,8 @@ fn a_break_stops_every_lane_at_once() {
 #[cfg(feature = "parallel")]
 #[test]
 fn a_parallel_batch_equals_each_run_alone_on_one_and_two_threads() {
-    // `run_batch` puts tasks of consecutive runs through lanes where the CPU has AVX2
-    // (`lanes_pay`): three copies of the mixed batch (33 runs: tasks of 16 on one thread, 8 on
+    // `run_batch` puts the one-trailer runs of tasks of consecutive runs through lanes where
+    // the CPU has AVX2 (`lanes_pay`), the others alone: three copies of the mixed batch (33 runs: tasks of 16 on one thread, 8 on
     // two), so that runs of different lengths share a task's lanes and end out of order.
     use ttmr_core::simulation::lanes_pay;
     use ttmr_core::sweep::run_batch;
@@ -197,5 +197,5 @@ fn a_parallel_batch_equals_each_run_alone_on_one_and_two_threads() {
             assert_same(result.as_ref().expect("runs"), alone, &what);
         }
     }
-    eprintln!("lanes pay on this CPU: {}", lanes_pay());
+    eprintln!("lanes pay on this CPU: {}", lanes_pay(&batch[0]));
 }

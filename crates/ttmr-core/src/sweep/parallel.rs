@@ -8,6 +8,7 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::model::has_avx2;
 use crate::simulation::{lanes_pay, run_all, Record, Simulation, LANES};
 
 use super::{RunRow, Sweep};
@@ -97,29 +98,53 @@ impl Sweep {
 /// task, on one thread, and each lane takes the task's next run when its own ends).
 const RUNS_PER_TASK: usize = 4 * LANES;
 
-/// Runs per task of a batch of `runs` on the current pool: one where lanes do not pay on this
-/// CPU ([`lanes_pay`]); else as many as leave each thread two tasks at least (so that the
-/// threads share the work out), at most [`RUNS_PER_TASK`], and one if that is fewer than
+/// Runs per task of a batch of `runs` on the current pool: one where the CPU has no AVX2 (no
+/// run pays in lanes, [`lanes_pay`]); else as many as leave each thread two tasks at least (so that
+/// the threads share the work out), at most [`RUNS_PER_TASK`], and one if that is fewer than
 /// [`LANES`] (a lane run of fewer vehicles than lanes does not pay).
 fn task_size(runs: usize) -> usize {
     let threads = rayon::current_num_threads().max(1);
     let size = (runs / (2 * threads)).min(RUNS_PER_TASK);
-    if lanes_pay() && size >= LANES {
+    if has_avx2() && size >= LANES {
         size
     } else {
         1
     }
 }
 
-/// One task's runs on this thread, in order, each stopped once `cancel` is set: a lone run by
-/// itself, more through [`run_all`] (which gives each what it gives alone, bit for bit but
-/// the wall time).
+/// One task's runs on this thread, in order, each stopped once `cancel` is set: those that pay
+/// in lanes ([`lanes_pay`]) through [`run_all`] (which gives each run what it gives alone, bit
+/// for bit but the wall time), if there are several; the others one by one.
 fn run_task(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<Result<Record>> {
-    match simulations {
-        [_] if cancel.load(Ordering::Relaxed) => vec![Err(Error::Interrupted { t: 0.0 })],
-        [one] => vec![one.run_with_progress(&mut until(cancel))],
-        _ => run_all(simulations, &mut until(cancel)),
+    let alone = |s: &Simulation| {
+        if cancel.load(Ordering::Relaxed) {
+            Err(Error::Interrupted { t: 0.0 })
+        } else {
+            s.run_with_progress(&mut until(cancel))
+        }
+    };
+    let in_lanes: Vec<bool> = simulations.iter().map(|s| lanes_pay(s)).collect();
+    let laned: Vec<&Simulation> = simulations
+        .iter()
+        .zip(&in_lanes)
+        .filter_map(|(&s, &lane)| lane.then_some(s))
+        .collect();
+    let mut laned = match laned.as_slice() {
+        [] | [_] => laned.iter().map(|s| alone(s)).collect(),
+        _ => run_all(&laned, &mut until(cancel)),
     }
+    .into_iter();
+    simulations
+        .iter()
+        .zip(in_lanes)
+        .map(|(s, lane)| {
+            if lane {
+                laned.next().unwrap_or(Err(Error::Interrupted { t: 0.0 }))
+            } else {
+                alone(s)
+            }
+        })
+        .collect()
 }
 
 /// A progress callback for [`Simulation::run_with_progress`] that stops the run once `cancel` is
@@ -188,9 +213,9 @@ pub fn run_batch_until(
 /// The runs of [`run_batch_until`] on the rayon pool this is called in
 /// (`ThreadPool::install`), for front ends that keep their pools: result i is what
 /// `simulations[i]` gives alone (bit for bit but the wall time), [`Error::Interrupted`] for a
-/// run that `cancel` stopped or kept from starting. Where lanes pay on this CPU
-/// ([`lanes_pay`]), each thread runs tasks of consecutive runs through the lanes of
-/// [`run_all`]; else each run by itself.
+/// run that `cancel` stopped or kept from starting. Each thread runs tasks of consecutive
+/// runs, through the lanes of [`run_all`] where they pay ([`lanes_pay`]: AVX2, one trailer),
+/// else one by one.
 pub fn run_batch_here(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<Result<Record>> {
     simulations
         .par_chunks(task_size(simulations.len()))
