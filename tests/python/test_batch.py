@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -164,6 +166,43 @@ def test_a_child_forked_after_parallel_calls_runs_its_own(paper_circle):
         time.sleep(0.02)
     with os.fdopen(read, "rb") as answer:
         assert answer.read() == b"same"
+
+
+CHILD = """
+import sys, ttmr
+scenario = ttmr.Scenario.from_toml(sys.stdin.read())
+for name, call in [("run", lambda: ttmr.run(scenario)),
+                   ("run_batch", lambda: ttmr.run_batch([scenario, scenario]))]:
+    try:
+        call()
+        print(name, "ran")
+    except ValueError as error:
+        print(name, "ValueError", error)
+"""
+
+
+@pytest.mark.parametrize("value", ["20000", "abc", " 4"])
+def test_a_rayon_num_threads_out_of_range_is_a_value_error_before_any_thread_starts(
+        value, paper_circle_text):
+    # rayon would start 20,000 threads (minutes before any work) or ignore the others; each
+    # case in a fresh process, since a process keeps its pools once made.
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", CHILD], input=paper_circle_text, text=True,
+                          capture_output=True, timeout=60,
+                          env={**os.environ, "RAYON_NUM_THREADS": value})
+    assert time.monotonic() - started < 30
+    rule = ("must be a whole number of threads from 1 to 256 (the most ttmr starts), or 0 or "
+            "unset for one per core")
+    assert done.stdout.splitlines() == [
+        f"{name} ValueError RAYON_NUM_THREADS = {value}: {rule}" for name in ("run", "run_batch")
+    ], done.stderr
+
+
+def test_a_rayon_num_threads_in_range_is_used(paper_circle_text):
+    done = subprocess.run([sys.executable, "-c", CHILD], input=paper_circle_text, text=True,
+                          capture_output=True, timeout=120,
+                          env={**os.environ, "RAYON_NUM_THREADS": "1"})
+    assert done.stdout.splitlines() == ["run ran", "run_batch ran"], done.stderr
 
 
 def test_thread_counts_outside_1_to_256_are_refused_before_any_thread_starts(paper_circle):

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use serde_json::json;
 use ttmr_core::fit::{Fit, FitReport, LogColumns};
 use ttmr_core::scenario::FigureFormat;
+use ttmr_core::sweep::thread_pool;
 use ttmr_replay::palette::{self, ROBOT, SECOND, TRAILER};
 
 use crate::error::CliError;
@@ -56,6 +57,9 @@ pub fn fit(path: &Path, out: Option<&Path>) -> Result<String, CliError> {
     };
     let fit = Fit::from_toml_str_with(&text, &source, &loader, &parquet)
         .map_err(|e| CliError::in_scenario(e, &text, &source))?;
+    // The segments replay in parallel: on ttmr's pool (RAYON_NUM_THREADS checked), not rayon's
+    // global one, which would start any number of threads RAYON_NUM_THREADS asks for.
+    let pool = thread_pool(None)?;
     let dir = match out {
         Some(dir) => dir.to_path_buf(),
         None => {
@@ -91,12 +95,14 @@ pub fn fit(path: &Path, out: Option<&Path>) -> Result<String, CliError> {
         fit.logs().len(),
         fit.segments()
     );
-    let report = fit.run(&mut |p| {
-        eprintln!(
-            "  iteration {:>3}: cost {:.6e}, continuity defect {:.1e} (damping {:.1e})",
-            p.iteration, p.cost, p.defect, p.damping
-        );
-        std::ops::ControlFlow::Continue(())
+    let report = pool.install(|| {
+        fit.run(&mut |p| {
+            eprintln!(
+                "  iteration {:>3}: cost {:.6e}, continuity defect {:.1e} (damping {:.1e})",
+                p.iteration, p.cost, p.defect, p.damping
+            );
+            std::ops::ControlFlow::Continue(())
+        })
     })?;
     let fitted = report.fitted.to_toml_string()?;
     write_atomic(&dir.join(FITTED_FILE), |w| {

@@ -278,13 +278,25 @@ fn run(
         Some(dir) => dir.to_path_buf(),
         None => Path::new("out").join(folder_name(&name)),
     };
+    // An MPPI planner's samples roll out in parallel: on ttmr's pool (RAYON_NUM_THREADS
+    // checked), not rayon's global one, which would start any number of threads it asks for.
+    let pool = match simulation.resolved().planner {
+        Some(_) => Some(ttmr_core::sweep::thread_pool(None)?),
+        None => None,
+    };
     output::prepare_dir(&dir)?;
 
     let mut progress = Progress::new(simulation.t_end());
-    let record = simulation.run_with_progress(&mut |t| {
-        progress.update(t);
-        std::ops::ControlFlow::Continue(())
-    });
+    let mut simulate = || {
+        simulation.run_with_progress(&mut |t| {
+            progress.update(t);
+            std::ops::ControlFlow::Continue(())
+        })
+    };
+    let record = match &pool {
+        Some(pool) => pool.install(simulate),
+        None => simulate(),
+    };
     progress.finish();
     let record = record?;
 

@@ -553,3 +553,56 @@ fn ctrl_c_stops_a_sweep_with_130_keeping_its_rows_and_no_temp_file() {
         stdout(&output)
     );
 }
+
+#[test]
+fn a_rayon_num_threads_out_of_range_is_bad_input_before_any_thread_starts() {
+    // rayon would start 20,000 threads for the fit's segments and the planner's samples (a
+    // minute and more before any work), and silently ignore `abc`.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let fit = root.join("examples/fit/fit.toml");
+    let planned = root.join("scenarios/mppi-sharp-turns.toml");
+    let dir = temp_dir("reliability", "rayon-threads");
+    for value in ["abc", "-1", "20000"] {
+        for (command, file) in [("fit", &fit), ("run", &planned)] {
+            let out = dir.join(format!("{command}-{value}"));
+            let started = Instant::now();
+            let output = ttmr()
+                .env("RAYON_NUM_THREADS", value)
+                .args([
+                    command.as_ref(),
+                    file.as_os_str(),
+                    "--out".as_ref(),
+                    out.as_os_str(),
+                ])
+                .output()
+                .unwrap();
+            let took = started.elapsed();
+            let message = assert_clean_bad_input(&output);
+            assert_eq!(
+                message,
+                format!(
+                    "error: RAYON_NUM_THREADS = {value}: must be a whole number of threads from 1 \
+                     to 256 (the most ttmr starts), or 0 or unset for one per core\n"
+                ),
+                "ttmr {command}"
+            );
+            assert!(took < Duration::from_secs(10), "ttmr {command}: {took:?}");
+            // Refused before the output folder is touched.
+            assert!(!out.exists(), "ttmr {command} made {}", out.display());
+        }
+    }
+    // A count in range is used: the fit runs on one thread.
+    let out = dir.join("fit-1");
+    let output = ttmr()
+        .env("RAYON_NUM_THREADS", "1")
+        .args([
+            "fit".as_ref(),
+            fit.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ])
+        .output()
+        .unwrap();
+    assert_success(&output);
+    assert!(out.join("fit.json").exists());
+}

@@ -8,6 +8,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::ThreadPool;
 use ttmr_core::sweep::MAX_THREADS;
+use ttmr_core::Error;
 
 /// Pools kept per process (by `threads`; `None` is the default size): a planner calling
 /// `Stepper.rollouts(threads=2)` at 50 Hz should not start two threads every cycle.
@@ -39,7 +40,8 @@ pub(crate) fn thread_count(threads: Option<i64>) -> PyResult<Option<usize>> {
 }
 
 /// The pool of a call's `threads` argument: that many threads, or (`None`) one per core or
-/// `RAYON_NUM_THREADS`; checked by [`thread_count`]. Every parallel call of the wheel runs on
+/// `RAYON_NUM_THREADS`; checked by [`thread_count`] (and RAYON_NUM_THREADS by the core: a
+/// ValueError unless 0 to [`MAX_THREADS`]). Every parallel call of the wheel runs on
 /// one of these, never on rayon's global pool: a child forked after a parallel call (what
 /// `multiprocessing` does by default on Linux) has none of its parent's threads, and would wait
 /// for them forever (test `test_a_child_forked_after_parallel_calls_runs_its_own`).
@@ -52,7 +54,11 @@ pub(crate) fn thread_pool(threads: Option<i64>) -> PyResult<Arc<ThreadPool>> {
     // Started outside the lock: a fork while it is held would leave the child's copy locked.
     let pool = ttmr_core::sweep::thread_pool(count)
         .map(Arc::new)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        .map_err(|e| match e {
+            // A RAYON_NUM_THREADS out of range: a bad value, like a bad `threads`.
+            Error::InvalidParameter { .. } => PyValueError::new_err(e.to_string()),
+            _ => PyRuntimeError::new_err(e.to_string()),
+        })?;
     let mut kept = kept_in(process);
     // Another thread may have kept one of this size meanwhile: that one is used.
     if let Some(pool) = find(&kept, count) {

@@ -159,6 +159,31 @@ fn until(cancel: &AtomicBool) -> impl FnMut(f64) -> ControlFlow<()> + '_ {
     }
 }
 
+/// The environment variable rayon reads for the size of a pool not given one.
+const RAYON_NUM_THREADS: &str = "RAYON_NUM_THREADS";
+
+/// Checks RAYON_NUM_THREADS's `value` (None: unset) for a pool rayon sizes from it: rayon reads
+/// a whole number (0: one per core) and silently ignores anything else, and it starts as many
+/// threads as asked, 20,000 of them for minutes before the first run. So a value that rayon
+/// would not read as 0 to [`MAX_THREADS`] is an error here, as a `threads` out of range is.
+fn check_rayon_num_threads(value: Option<&std::ffi::OsStr>) -> Result<()> {
+    let Some(value) = value else { return Ok(()) };
+    let text = value.to_string_lossy();
+    // The parse rayon does (`usize::from_str`, no trimming), so a value passes only if rayon
+    // reads the count it says.
+    match text.parse::<usize>() {
+        Ok(n) if n <= MAX_THREADS => Ok(()),
+        _ => Err(Error::invalid(
+            RAYON_NUM_THREADS,
+            &text,
+            format!(
+                "must be a whole number of threads from 1 to {MAX_THREADS} (the most ttmr \
+                 starts), or 0 or unset for one per core"
+            ),
+        )),
+    }
+}
+
 /// Whether a cancelled batch stopped (or skipped) any run, and the furthest time one reached.
 #[derive(Default)]
 struct Stopped(Mutex<Option<f64>>);
@@ -227,8 +252,12 @@ pub fn run_batch_here(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<R
 pub const MAX_THREADS: usize = 256;
 
 /// A rayon pool of `threads` threads (None: one per core, or RAYON_NUM_THREADS), the one place
-/// every parallel front end gets its threads from; more than [`MAX_THREADS`] is an error.
+/// every parallel front end gets its threads from; more than [`MAX_THREADS`] is an error, and so
+/// is a RAYON_NUM_THREADS that is not a count from 0 (one per core) to [`MAX_THREADS`].
 pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    if threads.is_none() {
+        check_rayon_num_threads(std::env::var_os(RAYON_NUM_THREADS).as_deref())?;
+    }
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         if n > MAX_THREADS {
@@ -243,4 +272,39 @@ pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     builder
         .build()
         .map_err(|e| Error::scenario(format!("cannot start {threads:?} threads: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rayon_num_threads_passes_only_the_counts_rayon_reads_up_to_the_limit() {
+        let check = |value: Option<&str>| check_rayon_num_threads(value.map(std::ffi::OsStr::new));
+        for good in [None, Some("0"), Some("1"), Some("2"), Some("256")] {
+            assert!(check(good).is_ok(), "{good:?}");
+        }
+        // Too many, or what rayon would ignore (and start one per core instead).
+        for bad in [
+            "257",
+            "20000",
+            "99999999999999999999",
+            "-3",
+            "abc",
+            "",
+            " 4",
+            "4 ",
+            "2.0",
+        ] {
+            let message = check(Some(bad)).unwrap_err().to_string();
+            assert_eq!(
+                message,
+                format!(
+                    "RAYON_NUM_THREADS = {bad}: must be a whole number of threads from 1 to 256 \
+                     (the most ttmr starts), or 0 or unset for one per core"
+                ),
+                "{bad:?}"
+            );
+        }
+    }
 }
