@@ -24,6 +24,9 @@ does not jackknife).
    process, and ``ttmr.run`` from Python (if the ``ttmr`` package is installed). "ttmr library"
    is the CLI's ``wall_time_s``: the time of the library call ``Simulation::run`` inside the
    process (scenario parsing and file output excluded); the harness has no Rust code of its own.
+   Each CLI run is the first run of a fresh process (cold caches and branch predictors), while
+   SciPy is timed in one process; so the Python rows also give the same library time of the
+   same run repeated in one process ("library, warm": ``ttmr.run``'s ``wall_time_s``).
 
 It prints one table of times and ratios, the accuracy lines and the machine (CPU, cores, load
 average: other jobs may share the machine, so best-of times are reported next to medians).
@@ -289,20 +292,24 @@ class PythonBench:
         self.ttmr = ttmr
         self.scenario = ttmr.Scenario.from_toml(toml)
         self.timing = Timing("ttmr Python ttmr.run", "paper")
-        self.inner: list[float] = []
+        # The same library time as the CLI row's (the summary's wall_time_s), but of runs
+        # repeated in one process, as SciPy's are: warm caches and branch predictors.
+        self.warm = Timing(f"ttmr DP5 (rtol {TOL[0]:g}, dt 0.1 s) library, warm", "paper")
         self.result = None
 
     def once(self) -> None:
         start = time.perf_counter()
         self.result = self.ttmr.run(self.scenario)
         self.timing.times.append(time.perf_counter() - start)
-        self.inner.append(self.result.summary["wall_time_s"])
+        self.warm.times.append(self.result.summary["wall_time_s"])
 
     def finish(self, cli: CliBench) -> Timing:
         same = float(np.max(np.abs(np.asarray(self.result["x_q"]) - cli.last.columns["x_q"])))
         if same == 0.0:  # the same simulation as the CLI's, so the same accuracy
             self.timing.error = cli.library.error
-        self.timing.note = f"its summary's wall_time_s: {min(self.inner) / T_END * 1e6:.1f} us/s"
+        self.timing.note = "conversion to NumPy included"
+        self.warm.error = self.timing.error
+        self.warm.note = "ttmr.run's wall_time_s: the CLI row's run, repeated in one process"
         self.message = (f"ttmr Python {self.ttmr.__version__} from "
                         f"{Path(self.ttmr.__file__).parent}; its x_q equals the CLI's to {same:.1e}")
         return self.timing
@@ -492,7 +499,7 @@ def main() -> None:
         rows.append(mujoco_timing)
     rows.append(process)
     if py.ttmr:
-        rows.append(py.finish(cli["paper_dp5"]))
+        rows += [py.finish(cli["paper_dp5"]), py.warm]
 
     print(f"\ntimes per simulated second: best and median of {args.repeats} rounds "
           f"({2 * args.repeats} runs for Python); '/ ttmr lib' = best time / best time of the "
@@ -515,8 +522,15 @@ def main() -> None:
     print(f"target <= 1.5x SciPy RK45's f-evals at {dp5}: ttmr DP5 (dt 0.1 s) {total} "
           f"({total - ticks} integrating, {ticks} for the ticks' decisions) / {scipy_evals} = "
           f"{total / scipy_evals:.2f}x -> {'holds' if total <= 1.5 * scipy_evals else 'does NOT hold'}")
-    print(f"target >= 250x SciPy RK45 in wall time (dt 0.1 s): {scipy_ratio:.0f}x -> "
+    print(f"target >= 250x SciPy RK45 in wall time (dt 0.1 s), the CLI's library time (the "
+          f"first run of a fresh process): {scipy_ratio:.0f}x -> "
           f"{'holds' if scipy_ratio >= 250 else 'does NOT hold'}")
+    if py.ttmr:
+        # SciPy is timed in one process, best of its rounds; so is this row.
+        warm_ratio = rows[0].best / py.warm.best
+        print(f"  the same run repeated in one process, as SciPy is timed (ttmr.run's "
+              f"wall_time_s): {warm_ratio:.0f}x -> "
+              f"{'holds' if warm_ratio >= 250 else 'does NOT hold'}")
     if mujoco_timing:
         default_ratio = mujoco_timing.best / lib["exact_dp5"].best
         print(f"target >= 30x MuJoCo at equal or better accuracy (MuJoCo "
