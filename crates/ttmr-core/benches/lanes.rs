@@ -3,7 +3,8 @@
 //! results, crates/ttmr-core/tests/lanes.rs). Throughput is in vehicle-steps; the ratio of the
 //! two rows is what lanes gain per core. Then whole runs: 16 runs one by one through the scalar
 //! tick against `simulation::run_all` (LANES at a time, bit-identical records,
-//! crates/ttmr-core/tests/lane_runs.rs). `cargo bench -p ttmr-core --bench lanes`.
+//! crates/ttmr-core/tests/lane_runs.rs), 4 s each of the harness scenario, `paper-sharp-turns`
+//! and `chain-reverse` (two trailers). `cargo bench -p ttmr-core --bench lanes`.
 
 use std::hint::black_box;
 
@@ -134,12 +135,16 @@ fn runs(c: &mut Criterion) {
     let sharp = loader("paper-sharp-turns.toml")
         .expect("bundled scenario")
         .replace("t_end = 60.0", "t_end = 4.0");
-    let batches: [(&str, Vec<String>); 2] = [
+    let chain = loader("chain-reverse.toml")
+        .expect("bundled scenario")
+        .replace("t_end = 130.0", "t_end = 4.0");
+    let batches: [(&str, Vec<String>); 3] = [
         (
             "harness-open-loop",
             (0..16).map(|i| harness(0.5 + 0.01 * i as f64)).collect(),
         ),
         ("paper-sharp-turns-4s", vec![sharp; 16]),
+        ("chain-reverse-4s", vec![chain; 16]),
     ];
     let mut group = c.benchmark_group("lanes-run");
     group.sample_size(10);

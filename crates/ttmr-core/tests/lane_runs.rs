@@ -27,9 +27,10 @@ fn bundled(name: &str, overrides: &[(&str, &str)]) -> Simulation {
         .1
 }
 
-/// Eleven runs: paper-model tracking with its parameters, step, end and inner loop varied,
-/// torque noise, reversing with jackknives at different times, exact-model LQR parking, and
-/// runs no lane takes (DP5, two trailers).
+/// Twelve runs: paper-model tracking with its parameters, step, end and inner loop varied,
+/// torque noise, reversing with jackknives at different times, exact-model LQR parking, two
+/// chains of two trailers (LQR, their reference's speed and end varied) that share lanes, and
+/// a run no lane takes (DP5).
 fn mixed_batch() -> Vec<Simulation> {
     vec![
         bundled("paper-sharp-turns", &[("stop.t_end", "1.5")]),
@@ -77,6 +78,10 @@ fn mixed_batch() -> Vec<Simulation> {
         ),
         bundled("lane-change", &[("stop.t_end", "1.0")]),
         bundled("chain-reverse", &[("stop.t_end", "1.0")]),
+        bundled(
+            "chain-reverse",
+            &[("stop.t_end", "0.8"), ("reference.speed", "0.25")],
+        ),
     ]
 }
 
@@ -182,9 +187,9 @@ fn a_break_stops_every_lane_at_once() {
 #[cfg(feature = "parallel")]
 #[test]
 fn a_parallel_batch_equals_each_run_alone_on_one_and_two_threads() {
-    // `run_batch` puts the one-trailer runs of tasks of consecutive runs through lanes where
-    // the CPU has AVX2 (`lanes_pay`), the others alone: three copies of the mixed batch (33 runs: tasks of 16 on one thread, 8 on
-    // two), so that runs of different lengths share a task's lanes and end out of order.
+    // `run_batch` puts tasks of consecutive runs through lanes where the CPU has AVX2
+    // (`lanes_pay`): three copies of the mixed batch (36 runs: tasks of 16 on one thread, 9 on
+    // two), so that runs of different lengths and layouts share a task and end out of order.
     use ttmr_core::simulation::lanes_pay;
     use ttmr_core::sweep::run_batch;
     let batch: Vec<Simulation> = (0..3).flat_map(|_| mixed_batch()).collect();
@@ -197,5 +202,5 @@ fn a_parallel_batch_equals_each_run_alone_on_one_and_two_threads() {
             assert_same(result.as_ref().expect("runs"), alone, &what);
         }
     }
-    eprintln!("lanes pay on this CPU: {}", lanes_pay(&batch[0]));
+    eprintln!("lanes pay on this CPU: {}", lanes_pay());
 }

@@ -9,11 +9,11 @@
 //! error) takes the next run at once; the others do not wait.
 //!
 //! Batches (`sweep::run_batch`, `Sweep::run_many`, the wheel's `run_batch`) run in lanes where
-//! the CPU has AVX2 and the runs are of one trailer ([`lanes_pay`]): there the lane model runs
-//! in one 256-bit register, and a lane run measured 1.2–1.5× the same runs one by one
-//! (docs/performance.md). With SSE2's two
-//! `f64` a register, the packing and unpacking around the scalar controllers cost what the
-//! lanes save (0.9–1.07×), so there batches run one by one.
+//! the CPU has AVX2 ([`lanes_pay`]): there the lane model runs in one 256-bit register, and a
+//! lane run measured 1.2–1.5× the same runs one by one for one trailer, 1.13× for a chain of
+//! two (docs/performance.md). With SSE2's two `f64` a register, the packing and unpacking
+//! around the scalar controllers cost what the lanes save (0.9–1.07×), so there batches run
+//! one by one.
 
 use std::ops::ControlFlow;
 
@@ -33,13 +33,12 @@ use super::{Record, Simulation};
 /// Vehicles a lane run advances together.
 pub const LANES: usize = 4;
 
-/// Whether `simulation` runs faster in a lane of [`run_all`], beside others like it, than alone
-/// on this CPU: the CPU has AVX2 (which the lane kernels are compiled for at run time), and the
-/// vehicle has one trailer, the model that is inlined into those kernels (docs/performance.md,
-/// "Batches in lanes"; a chain's walk is not inlined, and its lane runs were not measured
-/// faster). Batches put only such runs in lanes.
-pub fn lanes_pay(simulation: &Simulation) -> bool {
-    has_avx2() && simulation.model().layout().trailers == 1
+/// Whether runs go faster in the lanes of [`run_all`] than one by one on this CPU: it has
+/// AVX2, which the lane kernels are compiled for at run time (docs/performance.md, "Batches in
+/// lanes": 1.2–1.5× for one trailer, whose model is inlined into the kernels, 1.13× for a chain
+/// of two). Batches use lanes only then.
+pub fn lanes_pay() -> bool {
+    has_avx2()
 }
 
 /// Runs `simulations` on this thread; result i is what `simulations[i].run_with_progress`

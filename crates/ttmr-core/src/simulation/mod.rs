@@ -15,6 +15,7 @@ mod sensitivity;
 mod state;
 
 use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::Vector2;
 
@@ -171,6 +172,16 @@ impl Simulation {
         self.run_with_progress(&mut |_| ControlFlow::Continue(()))
     }
 
+    /// Runs until the end, an event or a front end's `cancel` flag (Ctrl-C): not started if
+    /// `cancel` is already set, else stopped with [`Error::Interrupted`] after the first tick
+    /// that sees it set ([`stop_once`]).
+    pub fn run_until(&self, cancel: &AtomicBool) -> Result<Record> {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Error::Interrupted { t: 0.0 });
+        }
+        self.run_with_progress(&mut stop_once(cancel))
+    }
+
     /// Runs, calling `progress(t)` after every control tick; a `ControlFlow::Break` from it stops
     /// the run with [`Error::Interrupted`] (how Ctrl-C reaches a run).
     pub fn run_with_progress(
@@ -184,6 +195,18 @@ impl Simulation {
                 progress,
             },
         )
+    }
+}
+
+/// A progress callback for [`Simulation::run_with_progress`] and [`run_all`] that stops the run
+/// once `cancel` is set (a front end's flag: Ctrl-C, a cancelled batch).
+pub fn stop_once(cancel: &AtomicBool) -> impl FnMut(f64) -> ControlFlow<()> + '_ {
+    move |_| {
+        if cancel.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
     }
 }
 

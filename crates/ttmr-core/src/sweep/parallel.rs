@@ -1,15 +1,13 @@
 //! Sweeps and batches in parallel on a rayon pool, stoppable from outside (Ctrl-C): the one
 //! place every parallel front end gets its threads and its cancellation from.
 
-use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::model::has_avx2;
-use crate::simulation::{lanes_pay, run_all, Record, Simulation, LANES};
+use crate::simulation::{lanes_pay, run_all, stop_once, Record, Simulation, LANES};
 
 use super::{RunRow, Sweep};
 
@@ -72,7 +70,7 @@ impl Sweep {
                 let mut outcomes = {
                     let ready: Vec<&Simulation> =
                         built.iter().filter_map(|b| b.as_ref().ok()).collect();
-                    run_task(&ready, cancel).into_iter()
+                    run_all(&ready, &mut stop_once(cancel)).into_iter()
                 };
                 for (&run, build) in task.iter().zip(built) {
                     let outcome = build.and_then(|_| {
@@ -98,64 +96,17 @@ impl Sweep {
 /// task, on one thread, and each lane takes the task's next run when its own ends).
 const RUNS_PER_TASK: usize = 4 * LANES;
 
-/// Runs per task of a batch of `runs` on the current pool: one where the CPU has no AVX2 (no
-/// run pays in lanes, [`lanes_pay`]); else as many as leave each thread two tasks at least (so that
-/// the threads share the work out), at most [`RUNS_PER_TASK`], and one if that is fewer than
+/// Runs per task of a batch of `runs` on the current pool: one where lanes do not pay on this
+/// CPU ([`lanes_pay`]); else as many as leave each thread two tasks at least (so that the
+/// threads share the work out), at most [`RUNS_PER_TASK`], and one if that is fewer than
 /// [`LANES`] (a lane run of fewer vehicles than lanes does not pay).
 fn task_size(runs: usize) -> usize {
     let threads = rayon::current_num_threads().max(1);
     let size = (runs / (2 * threads)).min(RUNS_PER_TASK);
-    if has_avx2() && size >= LANES {
+    if lanes_pay() && size >= LANES {
         size
     } else {
         1
-    }
-}
-
-/// One task's runs on this thread, in order, each stopped once `cancel` is set: those that pay
-/// in lanes ([`lanes_pay`]) through [`run_all`] (which gives each run what it gives alone, bit
-/// for bit but the wall time), if there are several; the others one by one.
-fn run_task(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<Result<Record>> {
-    let alone = |s: &Simulation| {
-        if cancel.load(Ordering::Relaxed) {
-            Err(Error::Interrupted { t: 0.0 })
-        } else {
-            s.run_with_progress(&mut until(cancel))
-        }
-    };
-    let in_lanes: Vec<bool> = simulations.iter().map(|s| lanes_pay(s)).collect();
-    let laned: Vec<&Simulation> = simulations
-        .iter()
-        .zip(&in_lanes)
-        .filter_map(|(&s, &lane)| lane.then_some(s))
-        .collect();
-    let mut laned = match laned.as_slice() {
-        [] | [_] => laned.iter().map(|s| alone(s)).collect(),
-        _ => run_all(&laned, &mut until(cancel)),
-    }
-    .into_iter();
-    simulations
-        .iter()
-        .zip(in_lanes)
-        .map(|(s, lane)| {
-            if lane {
-                laned.next().unwrap_or(Err(Error::Interrupted { t: 0.0 }))
-            } else {
-                alone(s)
-            }
-        })
-        .collect()
-}
-
-/// A progress callback for [`Simulation::run_with_progress`] that stops the run once `cancel` is
-/// set.
-fn until(cancel: &AtomicBool) -> impl FnMut(f64) -> ControlFlow<()> + '_ {
-    move |_| {
-        if cancel.load(Ordering::Relaxed) {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
     }
 }
 
@@ -239,12 +190,12 @@ pub fn run_batch_until(
 /// (`ThreadPool::install`), for front ends that keep their pools: result i is what
 /// `simulations[i]` gives alone (bit for bit but the wall time), [`Error::Interrupted`] for a
 /// run that `cancel` stopped or kept from starting. Each thread runs tasks of consecutive
-/// runs, through the lanes of [`run_all`] where they pay ([`lanes_pay`]: AVX2, one trailer),
-/// else one by one.
+/// runs, through the lanes of [`run_all`] where they pay ([`lanes_pay`]: AVX2), else one by
+/// one.
 pub fn run_batch_here(simulations: &[&Simulation], cancel: &AtomicBool) -> Vec<Result<Record>> {
     simulations
         .par_chunks(task_size(simulations.len()))
-        .flat_map_iter(|task| run_task(task, cancel))
+        .flat_map_iter(|task| run_all(task, &mut stop_once(cancel)))
         .collect()
 }
 
