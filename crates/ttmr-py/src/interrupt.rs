@@ -5,7 +5,6 @@
 //! (KeyboardInterrupt), the work's cancel flag is set, the worker is joined and the handler's
 //! exception is raised.
 
-use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::{self, Thread};
 use std::time::Duration;
@@ -22,7 +21,7 @@ const POLL: Duration = Duration::from_millis(10);
 /// Python signal handler raises meanwhile (Ctrl-C: KeyboardInterrupt), sets `cancel`, waits for
 /// the worker to return and raises the handler's exception; the work's result is dropped. No
 /// thread of the call is left running when this returns. `work` must stop soon after `cancel`
-/// is set (see [`until`]).
+/// is set (`Simulation::run_until`).
 pub fn interruptible<T: Send>(
     py: Python<'_>,
     work: impl FnOnce(&AtomicBool) -> T + Send,
@@ -59,17 +58,5 @@ struct WakeOnDrop(Thread);
 impl Drop for WakeOnDrop {
     fn drop(&mut self) {
         self.0.unpark();
-    }
-}
-
-/// A progress callback for `Simulation::run_with_progress` that stops the run (the core's
-/// `Error::Interrupted`) once `cancel` is set.
-pub fn until(cancel: &AtomicBool) -> impl FnMut(f64) -> ControlFlow<()> + '_ {
-    move |_| {
-        if cancel.load(Ordering::Relaxed) {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
     }
 }

@@ -1,7 +1,7 @@
 //! `ttmr.run` and `ttmr.run_batch`: runs with the GIL released, batches in parallel on rayon;
 //! Ctrl-C stops them (`interrupt`).
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -12,7 +12,7 @@ use ttmr_core::{Error, Scenario, Simulation};
 
 use crate::convert::type_name;
 use crate::error::{guarded, Failure};
-use crate::interrupt::{interruptible, until};
+use crate::interrupt::interruptible;
 use crate::pool::thread_pool;
 use crate::record::PyRecord;
 use crate::scenario::PyScenario;
@@ -20,13 +20,7 @@ use crate::scenario::PyScenario;
 /// Builds and runs one scenario (no GIL needed); stops with `Error::Interrupted` once `cancel` is
 /// set (it is not started if it already is).
 fn simulate(scenario: &Scenario, cancel: &AtomicBool) -> Result<PyRecord, Failure> {
-    guarded(|| {
-        if cancel.load(Ordering::Relaxed) {
-            return Err(Error::Interrupted { t: 0.0 });
-        }
-        Simulation::new(scenario)?.run_with_progress(&mut until(cancel))
-    })
-    .map(|record| PyRecord {
+    guarded(|| Simulation::new(scenario)?.run_until(cancel)).map(|record| PyRecord {
         scenario: scenario.clone(),
         record,
     })
@@ -49,14 +43,7 @@ fn simulate_all(scenarios: &[Scenario], cancel: &AtomicBool) -> Vec<Result<PyRec
             .collect(),
         Err(_) => ready
             .par_iter()
-            .map(|s| {
-                guarded(|| {
-                    if cancel.load(Ordering::Relaxed) {
-                        return Err(Error::Interrupted { t: 0.0 });
-                    }
-                    s.run_with_progress(&mut until(cancel))
-                })
-            })
+            .map(|s| guarded(|| s.run_until(cancel)))
             .collect::<Vec<_>>(),
     }
     .into_iter();
