@@ -10,10 +10,10 @@
 //!
 //! Batches (`sweep::run_batch`, `Sweep::run_many`, the wheel's `run_batch`) run in lanes where
 //! the CPU has AVX2 ([`lanes_pay`]): there the lane model runs in one 256-bit register, and a
-//! lane run measured 1.2–1.5× the same runs one by one for one trailer, 1.13× for a chain of
-//! two (docs/performance.md). With SSE2's two `f64` a register, the packing and unpacking
-//! around the scalar controllers cost what the lanes save (0.9–1.07×), so there batches run
-//! one by one.
+//! lane run measured 1.2–1.5× the same runs one by one for one trailer, 1.13–1.22× for a
+//! chain of two (docs/performance.md). With SSE2's two `f64` a register, the packing and
+//! unpacking around the scalar controllers cost what the lanes save (0.9–1.07×), so there
+//! batches run one by one.
 
 use std::ops::ControlFlow;
 
@@ -35,8 +35,8 @@ pub const LANES: usize = 4;
 
 /// Whether runs go faster in the lanes of [`run_all`] than one by one on this CPU: it has
 /// AVX2, which the lane kernels are compiled for at run time (docs/performance.md, "Batches in
-/// lanes": 1.2–1.5× for one trailer, whose model is inlined into the kernels, 1.13× for a chain
-/// of two). Batches use lanes only then.
+/// lanes": 1.2–1.5× for one trailer, whose model is inlined into the kernels, 1.13–1.22× for a
+/// chain of two). Batches use lanes only then.
 pub fn lanes_pay() -> bool {
     has_avx2()
 }
