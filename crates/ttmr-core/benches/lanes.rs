@@ -2,7 +2,7 @@
 //! their own parameters, as L scalar steps and as one step of `Model<Lanes<L>>` (bit-identical
 //! results, crates/ttmr-core/tests/lanes.rs). Throughput is in vehicle-steps; the ratio of the
 //! two rows is what lanes gain per core. Then whole runs: 16 runs one by one through the scalar
-//! tick against `simulation::run_all` (LANES at a time, bit-identical records,
+//! tick against `simulation::run_all` (`lane_width()` at a time, bit-identical records,
 //! crates/ttmr-core/tests/lane_runs.rs), 4 s each of the harness scenario, `paper-sharp-turns`
 //! and `chain-reverse` (two trailers). `cargo bench -p ttmr-core --bench lanes`.
 

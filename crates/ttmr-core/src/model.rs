@@ -31,8 +31,7 @@ mod single;
 pub use analysis::Terms;
 pub use derivatives::Jacobians;
 pub(crate) use derivatives::{input_seed, seeded, state_seed, with_dual_sizes, DualSizedCall};
-pub(crate) use lanes::has_avx2;
-pub(crate) use lanes::LaneModel;
+pub(crate) use lanes::{Isa, LaneModel};
 pub use parameters::{
     parameter_keys, parameter_value, parse_parameter, with_parameter_values, ParameterKey,
 };

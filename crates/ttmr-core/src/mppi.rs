@@ -525,7 +525,31 @@ impl Rollouts<'_> {
             LaneModel::Quads(model) => unsafe {
                 self.lane_group_avx2::<U, N>(model, first, y, noise, costs)
             },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Octets` is only built when the CPU has AVX-512 F, DQ and VL
+            // (`LaneModel::for_model`).
+            LaneModel::Octets(model) => unsafe {
+                self.lane_group_avx512::<U, N>(model, first, y, noise, costs)
+            },
         }
+    }
+
+    /// [`Rollouts::lane_group`] of eight lanes compiled with AVX-512: the model's evaluation
+    /// and right-hand side are inlined into it, so they run on 512-bit registers.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F, DQ and VL.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    unsafe fn lane_group_avx512<const U: usize, const N: usize>(
+        &self,
+        lane_model: &Model<Lanes<8>>,
+        first: usize,
+        y: &SVector<f64, N>,
+        noise: &mut [Vector2<f64>],
+        costs: &mut [f64],
+    ) {
+        self.lane_group::<U, N, 8>(lane_model, first, y, noise, costs)
     }
 
     /// [`Rollouts::lane_group`] of four lanes compiled with AVX2: the model's evaluation and
@@ -557,7 +581,8 @@ impl Rollouts<'_> {
     /// the mass matrix is not positive definite, which only a non-finite state of a valid
     /// vehicle gives: there the scalar computed-torque loop solves for zero acceleration and
     /// the lanes for NaN; the step's state is non-finite either way, and the sample fails.)
-    /// Always inlined, so that [`Rollouts::lane_group_avx2`] compiles the lane code with AVX2.
+    /// Always inlined, so that [`Rollouts::lane_group_avx2`] and [`Rollouts::lane_group_avx512`]
+    /// compile the lane code with their instruction sets.
     #[inline(always)]
     fn lane_group<const U: usize, const N: usize, const L: usize>(
         &self,
@@ -813,7 +838,7 @@ impl Rollouts<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::has_avx2;
+    use crate::model::Isa;
     use crate::{Scenario, Simulation};
 
     /// A planner of `samples` samples at `step` for the bundled scenario `name` (with
@@ -870,7 +895,7 @@ mod tests {
 
     #[test]
     fn samples_in_lanes_are_the_scalar_samples_bit_for_bit() {
-        // 11 samples: groups of two and four each meet a full group and a short last one. The
+        // 11 samples: groups of two, four and eight each meet a full group and a short last one. The
         // dock and the sharp turns (exact model, four casters, computed torque), the sharp
         // turns on the paper's fixed-caster vehicle, and PI (the controller's memory is per
         // lane).
@@ -908,18 +933,20 @@ mod tests {
                 None,
                 "{name}: two lanes"
             );
-            if !has_avx2() {
-                eprintln!("no AVX2 on this CPU: the four-lane kernel is not run");
-                continue;
+            for (isa, width) in [(Isa::Avx2, 4), (Isa::Avx512, 8)] {
+                if Isa::detect() < isa {
+                    eprintln!("no {isa:?} on this CPU: the {width}-lane kernel is not run");
+                    continue;
+                }
+                let lanes = LaneModel::with_isa(model, isa).expect("one trailer: lanes");
+                assert_eq!(lanes.width(), width);
+                let wide = cycles(&planner, Some(lanes), &state);
+                assert_eq!(
+                    scalar.iter().zip(&wide).position(|(a, b)| a != b),
+                    None,
+                    "{name}: {width} lanes"
+                );
             }
-            let quads = LaneModel::with_isa(model, true).expect("one trailer: lanes");
-            assert_eq!(quads.width(), 4);
-            let quad = cycles(&planner, Some(quads), &state);
-            assert_eq!(
-                scalar.iter().zip(&quad).position(|(a, b)| a != b),
-                None,
-                "{name}: four lanes"
-            );
         }
     }
 }

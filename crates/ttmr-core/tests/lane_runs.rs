@@ -3,7 +3,7 @@
 //! order, with runs that end early (jackknife, shorter t_end), different steps, inner loops and
 //! noise, and runs that cannot share lanes mixed in.
 
-use ttmr_core::simulation::{load_with, run_all, LANES};
+use ttmr_core::simulation::{lane_width, load_with, run_all};
 use ttmr_core::{Error, Record, Simulation};
 
 /// A bundled scenario with `overrides` (dotted keys, as `--set` gives them).
@@ -172,14 +172,14 @@ fn a_break_stops_every_lane_at_once() {
             ),
         })
         .collect();
-    // Those in lanes when it broke had run ~500 / LANES ticks of 1 ms.
+    // Those in lanes when it broke had run ~500 / lane_width() ticks of 1 ms.
     assert!(
         stopped.iter().filter(|&&t| t > 0.05).count() >= 2,
         "{stopped:?}"
     );
     // After the break each run is asked once more at most.
     assert!(
-        calls < 500 + batch.len() as u64 + LANES as u64,
+        calls < 500 + batch.len() as u64 + lane_width() as u64,
         "{calls} calls"
     );
 }

@@ -137,30 +137,45 @@ pub(crate) enum LaneModel {
     /// be compiled with AVX2 (`#[target_feature(enable = "avx2")]`).
     #[cfg(target_arch = "x86_64")]
     Quads(Box<Model<Lanes<4>>>),
+    /// Eight lanes: one AVX-512 register, on x86-64 CPUs that have AVX-512 (F, DQ, VL); a
+    /// kernel that runs it must be compiled with them
+    /// (`#[target_feature(enable = "avx512f,avx512dq,avx512vl")]`).
+    #[cfg(target_arch = "x86_64")]
+    Octets(Box<Model<Lanes<8>>>),
 }
 
 impl LaneModel {
     /// The lanes for rollouts of `model` on this CPU, or `None` where lanes do not pay.
     pub(crate) fn for_model(model: &Model) -> Option<Self> {
-        Self::with_isa(model, has_avx2())
+        Self::with_isa(model, Isa::detect())
     }
 
-    /// The lanes for `model` with AVX2 (`avx2`) or the baseline's SSE2. Measured
-    /// (docs/performance.md, "Batch rollouts in lanes"): a dynamic model of one trailer pays on
-    /// fixed casters with either; on four casters only with AVX2's four lanes (SSE2's two made
+    /// The lanes for `model` with the instruction set `isa`. Measured (docs/performance.md,
+    /// "Batch rollouts in lanes"): a dynamic model of one trailer pays on fixed casters with
+    /// any; on four casters only with AVX2's four lanes or AVX-512's eight (SSE2's two made
     /// the exact model's rollouts 0.80× as fast).
-    pub(crate) fn with_isa(model: &Model, avx2: bool) -> Option<Self> {
+    pub(crate) fn with_isa(model: &Model, isa: Isa) -> Option<Self> {
         let layout = model.layout();
         let one_trailer = model.dynamics() != Dynamics::Kinematic && layout.trailers == 1;
         let fixed = one_trailer && model.vehicle().trailers[0].layout.has_fixed_wheels();
         #[cfg(target_arch = "x86_64")]
-        if avx2 && one_trailer {
-            return Model::<Lanes<4>>::lanes(&[model; 4])
-                .ok()
-                .map(|m| Self::Quads(Box::new(m)));
+        if one_trailer {
+            match isa {
+                Isa::Avx512 => {
+                    return Model::<Lanes<8>>::lanes(&[model; 8])
+                        .ok()
+                        .map(|m| Self::Octets(Box::new(m)))
+                }
+                Isa::Avx2 => {
+                    return Model::<Lanes<4>>::lanes(&[model; 4])
+                        .ok()
+                        .map(|m| Self::Quads(Box::new(m)))
+                }
+                Isa::Sse2 => {}
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        let _ = avx2;
+        let _ = isa;
         fixed
             .then(|| {
                 Model::<Lanes<2>>::lanes(&[model; 2])
@@ -176,16 +191,41 @@ impl LaneModel {
             LaneModel::Pairs(_) => 2,
             #[cfg(target_arch = "x86_64")]
             LaneModel::Quads(_) => 4,
+            #[cfg(target_arch = "x86_64")]
+            LaneModel::Octets(_) => 8,
         }
     }
 }
 
-/// Whether this CPU has AVX2 (x86-64, detected once by the standard library).
-pub(crate) fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
+/// The widest SIMD instruction set that lane kernels are compiled for (at run time, in
+/// `#[target_feature]` functions) and this CPU has. Every lane operation is the same IEEE-754
+/// operation on each (no kernel contracts a multiply and an add), so they give the same bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Isa {
+    /// The x86-64 baseline's SSE2 (and any other target): two `f64` a register.
+    Sse2,
+    /// AVX2: four `f64` a register.
+    Avx2,
+    /// AVX-512 F (the 512-bit `f64` arithmetic), DQ and VL (conversions and masked selects at
+    /// every width): eight `f64` a register.
+    Avx512,
+}
+
+impl Isa {
+    /// This CPU's (x86-64, detected once by the standard library).
+    pub(crate) fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                return Isa::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Sse2
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
 }

@@ -1,5 +1,5 @@
 //! Lane runs (issue 16): simulations that share a layout, dynamics variant and swivel switch
-//! and step by RK4 go [`LANES`] at a time through one lane model
+//! and step by RK4 go [`lane_width`] at a time through one lane model
 //! ([`Model::lanes`](crate::model::Model::lanes)), each in its own lane with its own
 //! parameters, state, controller, input and step. Per tick the lane model evaluates every
 //! lane's plant at once (the observation and first RK4 stage), each lane's controller decides
@@ -11,7 +11,8 @@
 //! Batches (`sweep::run_batch`, `Sweep::run_many`, the wheel's `run_batch`) run in lanes where
 //! the CPU has AVX2 ([`lanes_pay`]): there the lane model runs in one 256-bit register, and a
 //! lane run measured 1.2–1.5× the same runs one by one for one trailer, 1.13–1.22× for a
-//! chain of two (docs/performance.md). With SSE2's two `f64` a register, the packing and
+//! chain of two (docs/performance.md). Where it has AVX-512, eight lanes run in one 512-bit
+//! register. With SSE2's two `f64` a register, the packing and
 //! unpacking around the scalar controllers cost what the lanes save (0.9–1.07×), so there
 //! batches run one by one.
 
@@ -22,7 +23,7 @@ use nalgebra::{SVector, Vector2};
 use crate::error::{Error, Result};
 use crate::integrate::rk4::rk4;
 use crate::lanes::{lane, pack, Lanes};
-use crate::model::{has_avx2, Dynamics, Evaluation, Model};
+use crate::model::{Dynamics, Evaluation, Isa, Model};
 use crate::scenario::Method;
 use crate::state::{with_sizes, SizedCall};
 use crate::tick::{rk4_advanced, Decision};
@@ -30,27 +31,44 @@ use crate::tick::{rk4_advanced, Decision};
 use super::state::RunState;
 use super::{Record, Simulation};
 
-/// Vehicles a lane run advances together.
-pub const LANES: usize = 4;
+/// The most vehicles a lane run advances together on this CPU: eight where it has AVX-512 (F,
+/// DQ and VL: one 512-bit register of `f64`) and the run has eight or more, else four (one
+/// AVX2 register).
+pub fn lane_width() -> usize {
+    if Isa::detect() == Isa::Avx512 {
+        8
+    } else {
+        4
+    }
+}
 
 /// Whether runs go faster in the lanes of [`run_all`] than one by one on this CPU: it has
-/// AVX2, which the lane kernels are compiled for at run time (docs/performance.md, "Batches in
-/// lanes": 1.2–1.5× for one trailer, whose model is inlined into the kernels, 1.13–1.22× for a
-/// chain of two). Batches use lanes only then.
+/// AVX2 (or AVX-512), which the lane kernels are compiled for at run time
+/// (docs/performance.md, "Batches in lanes": 1.2–1.5× for one trailer, whose model is inlined
+/// into the kernels, 1.13–1.22× for a chain of two, with AVX2). Batches use lanes only then.
 pub fn lanes_pay() -> bool {
-    has_avx2()
+    Isa::detect() >= Isa::Avx2
 }
 
 /// Runs `simulations` on this thread; result i is what `simulations[i].run_with_progress`
 /// gives, bit for bit except the wall time. Those that can share lanes with others (RK4,
-/// dynamic, no MPPI planner, the same layout, variant and swivel switch) run [`LANES`] at a
-/// time; the rest one by one. `progress(t)` is called after every tick of every run and with
+/// dynamic, no MPPI planner, the same layout, variant and swivel switch) run [`lane_width`] at
+/// a time; the rest one by one. `progress(t)` is called after every tick of every run and with
 /// 0 before each run starts; a `Break` stops the run it came from with
 /// [`Error::Interrupted`] (a front end's cancel flag stays set, so every run after it stops
 /// too).
 pub fn run_all(
     simulations: &[&Simulation],
     progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
+) -> Vec<Result<Record>> {
+    run_all_on(simulations, progress, Isa::detect())
+}
+
+/// [`run_all`] with the lane kernels of `isa`, which the CPU must have.
+fn run_all_on(
+    simulations: &[&Simulation],
+    progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
+    isa: Isa,
 ) -> Vec<Result<Record>> {
     let mut results: Vec<Option<Result<Record>>> = simulations.iter().map(|_| None).collect();
     // Groups of runs that share a lane model, by their first run's model.
@@ -76,6 +94,7 @@ pub fn run_all(
             LaneRun {
                 simulations: &members,
                 progress: &mut *progress,
+                isa,
             },
         );
         for (&i, outcome) in group.iter().zip(outcomes) {
@@ -110,6 +129,8 @@ fn lane_ready(simulation: &Simulation) -> bool {
 struct LaneRun<'s, 'p> {
     simulations: &'p [&'s Simulation],
     progress: &'p mut dyn FnMut(f64) -> ControlFlow<()>,
+    /// The instruction set of the kernels (this CPU's, or one it has).
+    isa: Isa,
 }
 
 /// A lane's run, and the tick it is in.
@@ -125,22 +146,42 @@ impl SizedCall for LaneRun<'_, '_> {
     type Output = Vec<Result<Record>>;
 
     fn call<const U: usize, const N: usize>(self) -> Vec<Result<Record>> {
+        // Eight lanes only for one trailer (whose model is inlined into the kernels: a chain's
+        // is not, and ran slower in eight lanes than in four) and eight runs or more (fewer run
+        // in four, with AVX2, so that no more than three lanes idle).
+        let one_trailer = self.simulations[0].model().layout().trailers == 1;
+        match self.isa {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 if one_trailer && self.simulations.len() >= 8 => {
+                self.run::<U, N, 8>(Kernels::eight())
+            }
+            isa => self.run::<U, N, 4>(Kernels::four(isa)),
+        }
+    }
+}
+
+impl LaneRun<'_, '_> {
+    /// The lane run, L runs at a time through `kernels`.
+    fn run<const U: usize, const N: usize, const L: usize>(
+        self,
+        kernels: Kernels<U, N, L>,
+    ) -> Vec<Result<Record>> {
         let LaneRun {
             simulations,
             progress,
+            ..
         } = self;
         let mut results: Vec<Option<Result<Record>>> = simulations.iter().map(|_| None).collect();
         let mut queue = 0..simulations.len();
-        let mut slots: [Option<Slot<'_, U, N>>; LANES] = std::array::from_fn(|_| None);
+        let mut slots: [Option<Slot<'_, U, N>>; L] = std::array::from_fn(|_| None);
         // Each lane's model, state, first stage, input and step (an idle lane keeps its
         // last: lanes do not mix, so whatever it computes touches no other lane).
-        let mut models: [&Model; LANES] = [simulations[0].model(); LANES];
+        let mut models: [&Model; L] = [simulations[0].model(); L];
         let mut lane_model = None;
-        let mut states = [SVector::<f64, N>::zeros(); LANES];
-        let mut first_stages = [SVector::<f64, N>::zeros(); LANES];
-        let mut inputs = [Vector2::<f64>::zeros(); LANES];
-        let mut steps = [0.0; LANES];
-        let kernels = Kernels { avx2: has_avx2() };
+        let mut states = [SVector::<f64, N>::zeros(); L];
+        let mut first_stages = [SVector::<f64, N>::zeros(); L];
+        let mut inputs = [Vector2::<f64>::zeros(); L];
+        let mut steps = [0.0; L];
         loop {
             // Idle lanes take the next runs.
             let mut changed = false;
@@ -170,7 +211,7 @@ impl SizedCall for LaneRun<'_, '_> {
                 break;
             }
             if changed {
-                lane_model = match Model::<Lanes<LANES>>::lanes(&models) {
+                lane_model = match Model::<Lanes<L>>::lanes(&models) {
                     Ok(model) => Some(model),
                     Err(e) => {
                         // Not reached for runs that `shares_lanes_with` grouped.
@@ -189,7 +230,7 @@ impl SizedCall for LaneRun<'_, '_> {
             };
             // Stage one: every lane's plant observed at once, then each lane decides.
             let packed = pack(&states);
-            let observed = kernels.observe::<U, N>(lane_model, &packed);
+            let observed = kernels.observe(lane_model, &packed);
             let layout = lane_model.layout();
             for (k, slot) in slots.iter_mut().enumerate() {
                 let Some(s) = slot.as_mut() else { continue };
@@ -264,47 +305,84 @@ impl SizedCall for LaneRun<'_, '_> {
     }
 }
 
-/// The two computations of a lane tick in lanes, compiled with AVX2 where the CPU has it
-/// (detected at run time): the model's one-trailer path is inlined into them
+/// The two computations of a lane tick in lanes, compiled for the widest instruction set the
+/// CPU has (detected at run time): the model's one-trailer path is inlined into them
 /// ([`Model::evaluate_inlined`], [`Model::state_derivative_inlined`]), so its four lanes run
-/// in one 256-bit register instead of two SSE2 registers. Every lane operation is the same
-/// IEEE-754 operation either way (AVX2 adds no fused multiply-add), so the bits are the same.
-struct Kernels {
-    /// Whether the CPU has AVX2.
-    avx2: bool,
+/// in one AVX2 register (its eight in one AVX-512 register) instead of two SSE2 registers
+/// (four). Every lane operation is the same IEEE-754 operation either way (no kernel contracts
+/// a multiply and an add), so the bits are the same.
+struct Kernels<const U: usize, const N: usize, const L: usize> {
+    /// [`observe`], compiled for the instruction set the kernels were chosen for.
+    observe: ObserveKernel<U, N, L>,
+    /// [`stages`], likewise.
+    stages: StagesKernel<N, L>,
 }
 
-impl Kernels {
-    /// Every lane's plant at its state (zero input): the observation and the first RK4 stage.
-    fn observe<const U: usize, const N: usize>(
-        &self,
-        lane_model: &Model<Lanes<LANES>>,
-        state: &SVector<Lanes<LANES>, N>,
-    ) -> Evaluation<U, Lanes<LANES>> {
+/// The signature of [`observe`] and its compilations.
+type ObserveKernel<const U: usize, const N: usize, const L: usize> =
+    unsafe fn(&Model<Lanes<L>>, &SVector<Lanes<L>, N>) -> Evaluation<U, Lanes<L>>;
+
+/// The signature of [`stages`] and its compilations.
+type StagesKernel<const N: usize, const L: usize> = unsafe fn(
+    &Model<Lanes<L>>,
+    &SVector<Lanes<L>, N>,
+    &SVector<Lanes<L>, N>,
+    &Vector2<Lanes<L>>,
+    [Lanes<L>; 3],
+) -> SVector<Lanes<L>, N>;
+
+impl<const U: usize, const N: usize> Kernels<U, N, 4> {
+    /// Four lanes: with AVX2 where `isa` (this CPU's) has it, else SSE2.
+    fn four(isa: Isa) -> Self {
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is what `has_avx2()` detected on this CPU.
-            return unsafe { observe_avx2(lane_model, state) };
+        if isa >= Isa::Avx2 {
+            return Kernels {
+                observe: observe_avx2::<U, N, 4>,
+                stages: stages_avx2::<N, 4>,
+            };
         }
-        observe(lane_model, state)
+        let _ = isa;
+        Kernels {
+            observe: observe::<U, N, 4>,
+            stages: stages::<N, 4>,
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl<const U: usize, const N: usize> Kernels<U, N, 8> {
+    /// Eight lanes with AVX-512: only for a CPU that has it ([`Isa::Avx512`]).
+    fn eight() -> Self {
+        Kernels {
+            observe: observe_avx512::<U, N, 8>,
+            stages: stages_avx512::<N, 8>,
+        }
+    }
+}
+
+impl<const U: usize, const N: usize, const L: usize> Kernels<U, N, L> {
+    /// Every lane's plant at its state (zero input): the observation and the first RK4 stage.
+    fn observe(
+        &self,
+        lane_model: &Model<Lanes<L>>,
+        state: &SVector<Lanes<L>, N>,
+    ) -> Evaluation<U, Lanes<L>> {
+        // SAFETY: `four` and `eight` chose kernels of an instruction set this CPU has.
+        unsafe { (self.observe)(lane_model, state) }
     }
 
     /// RK4 stages two to four from `first_stage` under `input`, each lane with its own step
     /// (`step` = [h/2, h, h/6]): what `rk4_step_from` gives each lane, bit for bit.
-    fn stages<const N: usize>(
+    fn stages(
         &self,
-        lane_model: &Model<Lanes<LANES>>,
-        state: &SVector<Lanes<LANES>, N>,
-        first_stage: &SVector<Lanes<LANES>, N>,
-        input: &Vector2<Lanes<LANES>>,
-        step: [Lanes<LANES>; 3],
-    ) -> SVector<Lanes<LANES>, N> {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: as in `observe`.
-            return unsafe { stages_avx2(lane_model, state, first_stage, input, step) };
-        }
-        stages(lane_model, state, first_stage, input, step)
+        lane_model: &Model<Lanes<L>>,
+        state: &SVector<Lanes<L>, N>,
+        first_stage: &SVector<Lanes<L>, N>,
+        input: &Vector2<Lanes<L>>,
+        step: [Lanes<L>; 3],
+    ) -> SVector<Lanes<L>, N> {
+        // SAFETY: as in `observe`.
+        unsafe { (self.stages)(lane_model, state, first_stage, input, step) }
     }
 }
 
@@ -314,10 +392,10 @@ impl Kernels {
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn observe_avx2<const U: usize, const N: usize>(
-    lane_model: &Model<Lanes<LANES>>,
-    state: &SVector<Lanes<LANES>, N>,
-) -> Evaluation<U, Lanes<LANES>> {
+unsafe fn observe_avx2<const U: usize, const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    state: &SVector<Lanes<L>, N>,
+) -> Evaluation<U, Lanes<L>> {
     observe(lane_model, state)
 }
 
@@ -327,35 +405,64 @@ unsafe fn observe_avx2<const U: usize, const N: usize>(
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn stages_avx2<const N: usize>(
-    lane_model: &Model<Lanes<LANES>>,
-    state: &SVector<Lanes<LANES>, N>,
-    first_stage: &SVector<Lanes<LANES>, N>,
-    input: &Vector2<Lanes<LANES>>,
-    step: [Lanes<LANES>; 3],
-) -> SVector<Lanes<LANES>, N> {
+unsafe fn stages_avx2<const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    state: &SVector<Lanes<L>, N>,
+    first_stage: &SVector<Lanes<L>, N>,
+    input: &Vector2<Lanes<L>>,
+    step: [Lanes<L>; 3],
+) -> SVector<Lanes<L>, N> {
     stages(lane_model, state, first_stage, input, step)
 }
 
-/// [`Kernels::observe`]'s body, always inlined (into the AVX2 function too).
+/// [`observe`] compiled with AVX-512.
+///
+/// # Safety
+/// The CPU must have AVX-512 F, DQ and VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+unsafe fn observe_avx512<const U: usize, const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    state: &SVector<Lanes<L>, N>,
+) -> Evaluation<U, Lanes<L>> {
+    observe(lane_model, state)
+}
+
+/// [`stages`] compiled with AVX-512.
+///
+/// # Safety
+/// The CPU must have AVX-512 F, DQ and VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+unsafe fn stages_avx512<const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    state: &SVector<Lanes<L>, N>,
+    first_stage: &SVector<Lanes<L>, N>,
+    input: &Vector2<Lanes<L>>,
+    step: [Lanes<L>; 3],
+) -> SVector<Lanes<L>, N> {
+    stages(lane_model, state, first_stage, input, step)
+}
+
+/// [`Kernels::observe`]'s body, always inlined (into the AVX2 and AVX-512 functions too).
 #[inline(always)]
-fn observe<const U: usize, const N: usize>(
-    lane_model: &Model<Lanes<LANES>>,
-    state: &SVector<Lanes<LANES>, N>,
-) -> Evaluation<U, Lanes<LANES>> {
-    lane_model.evaluate_inlined::<U, N, Lanes<LANES>>(state, &Vector2::zeros())
+fn observe<const U: usize, const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    state: &SVector<Lanes<L>, N>,
+) -> Evaluation<U, Lanes<L>> {
+    lane_model.evaluate_inlined::<U, N, Lanes<L>>(state, &Vector2::zeros())
 }
 
 /// [`Kernels::stages`]'s body, always inlined: `rk4!` expands the model here (a closure
 /// would be compiled on its own, without AVX2).
 #[inline(always)]
-fn stages<const N: usize>(
-    lane_model: &Model<Lanes<LANES>>,
-    state: &SVector<Lanes<LANES>, N>,
-    first_stage: &SVector<Lanes<LANES>, N>,
-    input: &Vector2<Lanes<LANES>>,
-    step: [Lanes<LANES>; 3],
-) -> SVector<Lanes<LANES>, N> {
+fn stages<const N: usize, const L: usize>(
+    lane_model: &Model<Lanes<L>>,
+    state: &SVector<Lanes<L>, N>,
+    first_stage: &SVector<Lanes<L>, N>,
+    input: &Vector2<Lanes<L>>,
+    step: [Lanes<L>; 3],
+) -> SVector<Lanes<L>, N> {
     rk4!(
         |_time, at| lane_model.state_derivative_inlined(at, input),
         Some(*first_stage),
@@ -363,4 +470,91 @@ fn stages<const N: usize>(
         state,
         step
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulation::load_with;
+
+    /// The bundled `name` with `overrides` (dotted keys and TOML values, as `--set` gives them).
+    fn bundled(name: &str, overrides: &[(&str, &str)]) -> Simulation {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios");
+        let text = std::fs::read_to_string(format!("{root}/{name}.toml")).expect("bundled");
+        let values: Vec<(String, toml::Value)> = overrides
+            .iter()
+            .map(|(key, value)| {
+                let table: toml::Table = format!("v = {value}").parse().expect("a TOML value");
+                (key.to_string(), table["v"].clone())
+            })
+            .collect();
+        let loader = |p: &str| std::fs::read_to_string(format!("{root}/{p}"));
+        load_with(&text, name, name, &loader, &values)
+            .expect("scenario")
+            .1
+    }
+
+    #[test]
+    fn every_lane_width_gives_each_run_alone_bit_for_bit() {
+        // Eleven runs of the sharp turns with parameters, steps and ends varied (so that eight
+        // lanes take them where the CPU has AVX-512, then three more as lanes free up), and
+        // three reversing runs (another layout: four lanes) that jackknife at different times.
+        // Each instruction set this CPU has runs them: SSE2 and AVX2 in four lanes, AVX-512
+        // in eight.
+        let mut batch = Vec::new();
+        for k in 0..11 {
+            let mass = format!("{}", 6.0 + 0.4 * k as f64);
+            let end = format!("{}", 0.6 + 0.05 * k as f64);
+            let dt = if k % 3 == 2 { "0.002" } else { "0.001" };
+            batch.push(bundled(
+                "paper-sharp-turns",
+                &[
+                    ("stop.t_end", &end),
+                    ("vehicle.trailer.body_mass", &mass),
+                    ("integrator.dt", dt),
+                ],
+            ));
+        }
+        for angle in ["0.25", "0.2", "0.17"] {
+            batch.push(bundled(
+                "reverse",
+                &[("stop.t_end", "4.0"), ("stop.jackknife_angle", angle)],
+            ));
+        }
+        let alone: Vec<Record> = batch.iter().map(|s| s.run().expect("runs")).collect();
+        let refs: Vec<&Simulation> = batch.iter().collect();
+        let sharing = |i: usize| refs[i].model().shares_lanes_with(refs[0].model());
+        assert!(
+            (0..11).all(sharing) && !(11..14).any(sharing),
+            "two lane models"
+        );
+        let mut widths = vec![Isa::Sse2];
+        for isa in [Isa::Avx2, Isa::Avx512] {
+            if Isa::detect() >= isa {
+                widths.push(isa);
+            } else {
+                eprintln!("{isa:?} is not on this CPU: its kernels are not run");
+            }
+        }
+        for isa in widths {
+            let results = run_all_on(&refs, &mut |_| ControlFlow::Continue(()), isa);
+            for (i, (result, alone)) in results.iter().zip(&alone).enumerate() {
+                let got = result.as_ref().expect("runs");
+                assert_eq!(got.columns, alone.columns);
+                for (k, (a, b)) in got.data.iter().zip(&alone.data).enumerate() {
+                    let same = a.len() == b.len()
+                        && a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same, "{isa:?}: run {i}, column {}", got.columns[k]);
+                }
+                let (mut a, mut b) = (got.summary.clone(), alone.summary.clone());
+                (a.wall_time_s, b.wall_time_s) = (0.0, 0.0);
+                assert_eq!(a, b, "{isa:?}: run {i}'s summary");
+            }
+        }
+        let jackknifed = alone
+            .iter()
+            .filter(|r| !r.summary.events.is_empty())
+            .count();
+        assert!(jackknifed >= 2, "{jackknifed} reversing runs jackknife");
+    }
 }

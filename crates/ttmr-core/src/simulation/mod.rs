@@ -29,7 +29,7 @@ use crate::state::{with_sizes, SizedCall};
 use crate::tick::advance;
 
 pub use events::{Event, EventKind};
-pub use lanes::{lanes_pay, run_all, LANES};
+pub use lanes::{lane_width, lanes_pay, run_all};
 pub use metrics::Summary;
 pub use record::{columns, trailer_column, Record};
 

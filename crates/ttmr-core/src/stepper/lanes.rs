@@ -1,15 +1,16 @@
 //! Torque rollouts in SIMD lanes (issue 16): [`Stepper::rollouts`](super::Stepper::rollouts)
 //! sends a group of torque candidates through one lane model at a time, each lane its
-//! candidate's scalar rollout bit for bit, as wide as the CPU's registers: four lanes in one
-//! AVX2 register where the CPU has AVX2 (detected at run time, so one build and one wheel run
-//! everywhere), else two in the SSE2 register every x86-64 CPU has.
+//! candidate's scalar rollout bit for bit, as wide as the CPU's registers: eight lanes in one
+//! AVX-512 register where the CPU has AVX-512 (F, DQ and VL), four in one AVX2 register where
+//! it has AVX2 (detected at run time, so one build and one wheel run everywhere), else two in
+//! the SSE2 register every x86-64 CPU has.
 //!
-//! The AVX2 kernel is the same generic code as the two-lane one, compiled a second time inside
-//! a `#[target_feature(enable = "avx2")]` function: the RK4 step (`integrate::rk4::rk4!`, the
+//! The AVX2 and AVX-512 kernels are the same generic code as the two-lane one, compiled again
+//! inside `#[target_feature]` functions: the RK4 step (`integrate::rk4::rk4!`, the
 //! body of `rk4_step`) and [`Model::state_derivative`]'s one-trailer path are expanded and
-//! inlined into it, so the model runs there with AVX2 instructions. Lane operations stay
-//! IEEE-754 operations of their lane (AVX2 adds no fused multiply-add; the compiler never
-//! contracts), so both kernels give the scalar bits.
+//! inlined into them, so the model runs there with their instructions. Lane operations stay
+//! IEEE-754 operations of their lane (the compiler never contracts a multiply and an add into
+//! a fused one, which AVX-512 has), so every kernel gives the scalar bits.
 
 use nalgebra::SVector;
 
@@ -36,13 +37,37 @@ impl LaneModel {
         match self {
             LaneModel::Pairs(model) => lane_rollouts(model, y, inputs, steps, dt, rows).to_vec(),
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `Quads` is only built when `has_avx2()` said the CPU has AVX2 (or, in the
+            // SAFETY: `Quads` is only built when `Isa::detect()` said the CPU has AVX2 (or, in the
             // tests, after checking it).
             LaneModel::Quads(model) => unsafe {
                 lane_rollouts_avx2(model, y, inputs, steps, dt, rows).to_vec()
             },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Octets` is only built when the CPU has AVX-512 F, DQ and VL (`Isa`), or,
+            // in the tests, after checking it.
+            LaneModel::Octets(model) => unsafe {
+                lane_rollouts_avx512(model, y, inputs, steps, dt, rows).to_vec()
+            },
         }
     }
+}
+
+/// [`lane_rollouts`] of eight lanes compiled with AVX-512: the model is inlined into it, so
+/// all of it runs on 512-bit registers.
+///
+/// # Safety
+/// The CPU must have AVX-512 F, DQ and VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+unsafe fn lane_rollouts_avx512<const N: usize>(
+    lane_model: &Model<Lanes<8>>,
+    y: &SVector<f64, N>,
+    inputs: &[Input],
+    steps: usize,
+    dt: f64,
+    rows: &mut [f64],
+) -> [bool; 8] {
+    lane_rollouts(lane_model, y, inputs, steps, dt, rows)
 }
 
 /// [`lane_rollouts`] of four lanes compiled with AVX2: the model is inlined into it
@@ -66,7 +91,8 @@ unsafe fn lane_rollouts_avx2<const N: usize>(
 /// L candidates of torques from `y` through `lane_model` (L copies of the stepper's model):
 /// lane c is candidate c's `tick_state` rollout bit for bit (the same first stage and RK4
 /// stages, each lane operation its `f64` one); see `LaneModel::roll`. Always inlined, so
-/// that [`lane_rollouts_avx2`] compiles all of it with AVX2.
+/// that [`lane_rollouts_avx2`] and [`lane_rollouts_avx512`] compile all of it with their
+/// instruction sets.
 #[inline(always)]
 fn lane_rollouts<const N: usize, const L: usize>(
     lane_model: &Model<Lanes<L>>,
@@ -120,7 +146,7 @@ fn lane_rollouts<const N: usize, const L: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{has_avx2, Dynamics};
+    use crate::model::{Dynamics, Isa};
     use crate::state::State;
     use crate::stepper::{Stepper, StepperSettings};
     use crate::vehicle::{Layout, Vehicle};
@@ -150,8 +176,9 @@ mod tests {
     #[test]
     fn both_kernels_give_the_same_bits_on_every_one_trailer_layout() {
         // The public rollouts use one kernel per CPU (tests/embedding.rs checks it against
-        // stepping); this checks the two-lane SSE2 kernel against the four-lane AVX2 one, so
-        // that a machine with AVX2 tests both. Candidate 5 blows up beside healthy lanes.
+        // stepping); this checks the two-lane SSE2 kernel against the four-lane AVX2 one and
+        // the eight-lane AVX-512 one, so that a machine with AVX-512 tests all three. 16
+        // candidates (two groups of eight); candidate 5 blows up beside healthy lanes.
         for layout in [Layout::FixedCasters, Layout::FourCasters] {
             for dynamics in [Dynamics::Paper, Dynamics::Exact] {
                 let stepper =
@@ -164,7 +191,7 @@ mod tests {
                     .expect("pose");
                 let mut y = State::zeros();
                 y.as_mut_slice()[..dim].copy_from_slice(&start);
-                let (candidates, steps) = (8, 40);
+                let (candidates, steps) = (16, 40);
                 let inputs: Vec<Input> = (0..candidates * steps)
                     .map(|i| {
                         let (c, k) = (i / steps, i % steps);
@@ -185,19 +212,21 @@ mod tests {
                 let (pair_rows, pair_failed) = roll_all(&pairs, &y, &inputs, steps, dim);
                 let expected_failed: Vec<bool> = (0..candidates).map(|c| c == 5).collect();
                 assert_eq!(pair_failed, expected_failed, "{layout:?} {dynamics:?}");
-                if !has_avx2() {
-                    eprintln!("no AVX2 on this CPU: the four-lane kernel is not run");
-                    continue;
-                }
                 #[cfg(target_arch = "x86_64")]
-                {
-                    let quads = LaneModel::with_isa(model, true).expect("one trailer: lanes");
-                    assert_eq!(quads.width(), 4);
-                    let (quad_rows, quad_failed) = roll_all(&quads, &y, &inputs, steps, dim);
-                    assert_eq!(quad_failed, expected_failed, "{layout:?} {dynamics:?}");
-                    let first_difference =
-                        pair_rows.iter().zip(&quad_rows).position(|(a, b)| a != b);
-                    assert_eq!(first_difference, None, "{layout:?} {dynamics:?}: row value");
+                for (isa, width) in [(Isa::Avx2, 4), (Isa::Avx512, 8)] {
+                    if Isa::detect() < isa {
+                        eprintln!("no {isa:?} on this CPU: the {width}-lane kernel is not run");
+                        continue;
+                    }
+                    let lanes = LaneModel::with_isa(model, isa).expect("one trailer: lanes");
+                    assert_eq!(lanes.width(), width);
+                    let (rows, failed) = roll_all(&lanes, &y, &inputs, steps, dim);
+                    assert_eq!(failed, expected_failed, "{layout:?} {dynamics:?}");
+                    let first_difference = pair_rows.iter().zip(&rows).position(|(a, b)| a != b);
+                    assert_eq!(
+                        first_difference, None,
+                        "{layout:?} {dynamics:?}: row value, {width} lanes"
+                    );
                 }
             }
         }
@@ -216,13 +245,19 @@ mod tests {
             .clone()
         };
         let (fixed, four) = (model(Layout::FixedCasters), model(Layout::FourCasters));
-        let width = |m: &Model, avx2| LaneModel::with_isa(m, avx2).map(|l| l.width());
-        assert_eq!(width(&fixed, false), Some(2));
-        assert_eq!(width(&four, false), None, "SSE2 pairs lose on four casters");
+        let width = |m: &Model, isa| LaneModel::with_isa(m, isa).map(|l| l.width());
+        assert_eq!(width(&fixed, Isa::Sse2), Some(2));
+        assert_eq!(
+            width(&four, Isa::Sse2),
+            None,
+            "SSE2 pairs lose on four casters"
+        );
         #[cfg(target_arch = "x86_64")]
         {
-            assert_eq!(width(&fixed, true), Some(4));
-            assert_eq!(width(&four, true), Some(4));
+            assert_eq!(width(&fixed, Isa::Avx2), Some(4));
+            assert_eq!(width(&four, Isa::Avx2), Some(4));
+            assert_eq!(width(&fixed, Isa::Avx512), Some(8));
+            assert_eq!(width(&four, Isa::Avx512), Some(8));
         }
     }
 }

@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::simulation::{lanes_pay, run_all, stop_once, Record, Simulation, LANES};
+use crate::simulation::{lane_width, lanes_pay, run_all, stop_once, Record, Simulation};
 
 use super::{RunRow, Sweep};
 
@@ -92,18 +92,22 @@ impl Sweep {
     }
 }
 
-/// Most runs of one parallel task: four lanes' worth ([`LANES`] runs share the lanes of a
+/// Most runs of one parallel task, in lanes' worths ([`lane_width`] runs share the lanes of a
 /// task, on one thread, and each lane takes the task's next run when its own ends).
-const RUNS_PER_TASK: usize = 4 * LANES;
+const LANE_WIDTHS_PER_TASK: usize = 4;
+
+/// The fewest runs of a task that go into lanes: four, the AVX2 width (a lane run of fewer
+/// vehicles than its lanes does not pay; `run_all` puts fewer than eight into four lanes).
+const FEWEST_IN_LANES: usize = 4;
 
 /// Runs per task of a batch of `runs` on the current pool: one where lanes do not pay on this
 /// CPU ([`lanes_pay`]); else as many as leave each thread two tasks at least (so that the
-/// threads share the work out), at most [`RUNS_PER_TASK`], and one if that is fewer than
-/// [`LANES`] (a lane run of fewer vehicles than lanes does not pay).
+/// threads share the work out), at most [`LANE_WIDTHS_PER_TASK`] lanes' worth, and one if that
+/// is fewer than [`FEWEST_IN_LANES`].
 fn task_size(runs: usize) -> usize {
     let threads = rayon::current_num_threads().max(1);
-    let size = (runs / (2 * threads)).min(RUNS_PER_TASK);
-    if lanes_pay() && size >= LANES {
+    let size = (runs / (2 * threads)).min(LANE_WIDTHS_PER_TASK * lane_width());
+    if lanes_pay() && size >= FEWEST_IN_LANES {
         size
     } else {
         1
