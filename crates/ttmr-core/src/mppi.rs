@@ -933,13 +933,10 @@ mod tests {
                 None,
                 "{name}: two lanes"
             );
-            for (isa, width) in [(Isa::Avx2, 4), (Isa::Avx512, 8)] {
-                if Isa::detect() < isa {
-                    eprintln!("no {isa:?} on this CPU: the {width}-lane kernel is not run");
-                    continue;
-                }
+            for isa in Isa::here_from(Isa::Avx2) {
                 let lanes = LaneModel::with_isa(model, isa).expect("one trailer: lanes");
-                assert_eq!(lanes.width(), width);
+                let width = lanes.width();
+                assert_eq!(width, if isa == Isa::Avx512 { 8 } else { 4 });
                 let wide = cycles(&planner, Some(lanes), &state);
                 assert_eq!(
                     scalar.iter().zip(&wide).position(|(a, b)| a != b),

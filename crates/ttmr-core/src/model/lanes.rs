@@ -229,3 +229,22 @@ impl Isa {
         Isa::Sse2
     }
 }
+
+#[cfg(test)]
+impl Isa {
+    /// The instruction sets from `lowest` up that this CPU has, for the tests that run every
+    /// kernel it can; each one it lacks is named on stderr.
+    pub(crate) fn here_from(lowest: Isa) -> Vec<Isa> {
+        [Isa::Sse2, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|&isa| isa >= lowest)
+            .filter(|&isa| {
+                let here = Isa::detect() >= isa;
+                if !here {
+                    eprintln!("no {isa:?} on this CPU: its kernels are not run");
+                }
+                here
+            })
+            .collect()
+    }
+}

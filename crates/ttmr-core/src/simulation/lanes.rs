@@ -386,63 +386,48 @@ impl<const U: usize, const N: usize, const L: usize> Kernels<U, N, L> {
     }
 }
 
-/// [`observe`] compiled with AVX2.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn observe_avx2<const U: usize, const N: usize, const L: usize>(
-    lane_model: &Model<Lanes<L>>,
-    state: &SVector<Lanes<L>, N>,
-) -> Evaluation<U, Lanes<L>> {
-    observe(lane_model, state)
+/// `observe` and `stages` compiled for one instruction set: `$observe` and `$stages`, with
+/// the target features `$features` (`$name` in their docs).
+macro_rules! compiled_kernels {
+    ($observe:ident, $stages:ident, $features:literal, $name:literal) => {
+        #[doc = concat!("[`observe`] compiled with ", $name, ".")]
+        ///
+        /// # Safety
+        #[doc = concat!("The CPU must have ", $name, ".")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $observe<const U: usize, const N: usize, const L: usize>(
+            lane_model: &Model<Lanes<L>>,
+            state: &SVector<Lanes<L>, N>,
+        ) -> Evaluation<U, Lanes<L>> {
+            observe(lane_model, state)
+        }
+
+        #[doc = concat!("[`stages`] compiled with ", $name, ".")]
+        ///
+        /// # Safety
+        #[doc = concat!("The CPU must have ", $name, ".")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $stages<const N: usize, const L: usize>(
+            lane_model: &Model<Lanes<L>>,
+            state: &SVector<Lanes<L>, N>,
+            first_stage: &SVector<Lanes<L>, N>,
+            input: &Vector2<Lanes<L>>,
+            step: [Lanes<L>; 3],
+        ) -> SVector<Lanes<L>, N> {
+            stages(lane_model, state, first_stage, input, step)
+        }
+    };
 }
 
-/// [`stages`] compiled with AVX2.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn stages_avx2<const N: usize, const L: usize>(
-    lane_model: &Model<Lanes<L>>,
-    state: &SVector<Lanes<L>, N>,
-    first_stage: &SVector<Lanes<L>, N>,
-    input: &Vector2<Lanes<L>>,
-    step: [Lanes<L>; 3],
-) -> SVector<Lanes<L>, N> {
-    stages(lane_model, state, first_stage, input, step)
-}
-
-/// [`observe`] compiled with AVX-512.
-///
-/// # Safety
-/// The CPU must have AVX-512 F, DQ and VL.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-unsafe fn observe_avx512<const U: usize, const N: usize, const L: usize>(
-    lane_model: &Model<Lanes<L>>,
-    state: &SVector<Lanes<L>, N>,
-) -> Evaluation<U, Lanes<L>> {
-    observe(lane_model, state)
-}
-
-/// [`stages`] compiled with AVX-512.
-///
-/// # Safety
-/// The CPU must have AVX-512 F, DQ and VL.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-unsafe fn stages_avx512<const N: usize, const L: usize>(
-    lane_model: &Model<Lanes<L>>,
-    state: &SVector<Lanes<L>, N>,
-    first_stage: &SVector<Lanes<L>, N>,
-    input: &Vector2<Lanes<L>>,
-    step: [Lanes<L>; 3],
-) -> SVector<Lanes<L>, N> {
-    stages(lane_model, state, first_stage, input, step)
-}
+compiled_kernels!(observe_avx2, stages_avx2, "avx2", "AVX2");
+compiled_kernels!(
+    observe_avx512,
+    stages_avx512,
+    "avx512f,avx512dq,avx512vl",
+    "AVX-512 F, DQ and VL"
+);
 
 /// [`Kernels::observe`]'s body, always inlined (into the AVX2 and AVX-512 functions too).
 #[inline(always)]
@@ -528,15 +513,7 @@ mod tests {
             (0..11).all(sharing) && !(11..14).any(sharing),
             "two lane models"
         );
-        let mut widths = vec![Isa::Sse2];
-        for isa in [Isa::Avx2, Isa::Avx512] {
-            if Isa::detect() >= isa {
-                widths.push(isa);
-            } else {
-                eprintln!("{isa:?} is not on this CPU: its kernels are not run");
-            }
-        }
-        for isa in widths {
+        for isa in Isa::here_from(Isa::Sse2) {
             let results = run_all_on(&refs, &mut |_| ControlFlow::Continue(()), isa);
             for (i, (result, alone)) in results.iter().zip(&alone).enumerate() {
                 let got = result.as_ref().expect("runs");

@@ -213,13 +213,10 @@ mod tests {
                 let expected_failed: Vec<bool> = (0..candidates).map(|c| c == 5).collect();
                 assert_eq!(pair_failed, expected_failed, "{layout:?} {dynamics:?}");
                 #[cfg(target_arch = "x86_64")]
-                for (isa, width) in [(Isa::Avx2, 4), (Isa::Avx512, 8)] {
-                    if Isa::detect() < isa {
-                        eprintln!("no {isa:?} on this CPU: the {width}-lane kernel is not run");
-                        continue;
-                    }
+                for isa in Isa::here_from(Isa::Avx2) {
                     let lanes = LaneModel::with_isa(model, isa).expect("one trailer: lanes");
-                    assert_eq!(lanes.width(), width);
+                    let width = lanes.width();
+                    assert_eq!(width, if isa == Isa::Avx512 { 8 } else { 4 });
                     let (rows, failed) = roll_all(&lanes, &y, &inputs, steps, dim);
                     assert_eq!(failed, expected_failed, "{layout:?} {dynamics:?}");
                     let first_difference = pair_rows.iter().zip(&rows).position(|(a, b)| a != b);
