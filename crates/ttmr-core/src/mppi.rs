@@ -895,10 +895,10 @@ mod tests {
 
     #[test]
     fn samples_in_lanes_are_the_scalar_samples_bit_for_bit() {
-        // 11 samples: groups of two, four and eight each meet a full group and a short last one. The
-        // dock and the sharp turns (exact model, four casters, computed torque), the sharp
-        // turns on the paper's fixed-caster vehicle, and PI (the controller's memory is per
-        // lane).
+        // 11 samples: groups of two, four and eight each meet a full group and a short last
+        // one. The dock and the sharp turns (exact model, four casters, computed torque), the
+        // sharp turns on the paper's fixed-caster vehicle, and PI (the controller's memory is
+        // per lane).
         // Last, a computed-torque loop too fast for the planning step (150 1/s, no torque
         // limit): RK4 is unstable there, and samples 1–10 blow up beside sample 0 (the nominal
         // sequence, no noise), which survives the horizon.

@@ -32,8 +32,8 @@ use super::state::RunState;
 use super::{Record, Simulation};
 
 /// The most vehicles a lane run advances together on this CPU: eight where it has AVX-512 (F,
-/// DQ and VL: one 512-bit register of `f64`) and the run has eight or more, else four (one
-/// AVX2 register).
+/// DQ and VL: one 512-bit register of `f64`), else four (one AVX2 register). `run_all` takes
+/// eight only for eight runs or more of one trailer; fewer, and chains, run in four.
 pub fn lane_width() -> usize {
     if Isa::detect() == Isa::Avx512 {
         8
