@@ -687,12 +687,72 @@ fn interpolate(times: &[f64], samples: &[ReferenceSample], t: f64) -> ReferenceS
 }
 
 /// Wraps an angle to (−π, π].
+#[inline]
 pub fn wrap(angle: f64) -> f64 {
-    let mut a = angle % (2.0 * PI);
+    // fmod is exact and returns its argument below one period (−0.0 included), so the test
+    // only spares the call (a software fmod: 1.6 % of an MPPI cycle), never changes a bit.
+    let mut a = if angle.abs() < 2.0 * PI {
+        angle
+    } else {
+        angle % (2.0 * PI)
+    };
     if a > PI {
         a -= 2.0 * PI;
     } else if a <= -PI {
         a += 2.0 * PI;
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `wrap` as it was before its fast path: fmod on every angle.
+    fn wrap_by_fmod(angle: f64) -> f64 {
+        let mut a = angle % (2.0 * PI);
+        if a > PI {
+            a -= 2.0 * PI;
+        } else if a <= -PI {
+            a += 2.0 * PI;
+        }
+        a
+    }
+
+    #[test]
+    fn wrap_spares_fmod_below_a_period_without_changing_a_bit() {
+        let period = 2.0 * PI;
+        let mut angles = vec![
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            period,
+            -period,
+            1e300,
+            -1e300,
+            f64::MIN_POSITIVE,
+        ];
+        // Each side of ±π and ±2π by a few ulps, and a dense sweep over ±5 periods.
+        for edge in [PI, -PI, period, -period] {
+            let mut below = edge;
+            let mut above = edge;
+            for _ in 0..4 {
+                below = below.next_down();
+                above = above.next_up();
+                angles.extend([below, above]);
+            }
+        }
+        angles.extend((-100_000..=100_000).map(|k| k as f64 * 5.0 * period / 100_000.0 + 1e-7));
+        for angle in angles {
+            let (fast, slow) = (wrap(angle), wrap_by_fmod(angle));
+            assert_eq!(
+                fast.to_bits(),
+                slow.to_bits(),
+                "wrap({angle:e}): {fast:e} vs {slow:e}"
+            );
+            assert!(fast > -PI && fast <= PI, "wrap({angle:e}) = {fast:e}");
+        }
+        assert!(wrap(f64::NAN).is_nan() && wrap(f64::INFINITY).is_nan());
+    }
 }
