@@ -62,23 +62,24 @@ impl Default for Limits {
 impl Limits {
     /// Clamps v and ω, then scales both so no wheel exceeds its speed limit (keeps the
     /// curvature).
-    /// In any scalar (dual numbers: the derivative of the saturated command).
+    /// In any scalar (dual numbers: the derivative of the saturated command; lanes of MPPI
+    /// samples: each lane its own saturation). Always inlined, so that the MPPI lane kernels
+    /// compile it with their instruction set.
+    #[inline(always)]
     pub fn apply<S: Real>(
         &self,
         command: Vector2<S>,
         wheel_radius: f64,
         wheel_separation: f64,
     ) -> Vector2<S> {
-        let mut c = Vector2::new(
+        let c = Vector2::new(
             command[0].clamp_to(-self.max_speed, self.max_speed),
             command[1].clamp_to(-self.max_yaw_rate, self.max_yaw_rate),
         );
         let fastest =
             (c[0].abs() + c[1].abs() * S::from(wheel_separation / 2.0)) / S::from(wheel_radius);
-        if fastest.re() > self.max_wheel_speed {
-            c *= S::from(self.max_wheel_speed) / fastest;
-        }
-        c
+        let factor = S::from(self.max_wheel_speed) / fastest;
+        c.map(|value| fastest.above_or(self.max_wheel_speed, value * factor, value))
     }
 }
 
@@ -277,6 +278,7 @@ impl Controller {
 
 impl<C: Real> Controller<C> {
     /// The command saturated by the limits with the controller's wheel geometry.
+    #[inline(always)]
     pub fn saturate<S: Real>(&self, command: Vector2<S>) -> Vector2<S> {
         self.limits.apply(
             command,

@@ -201,6 +201,17 @@ impl<const L: usize> Real for Lanes<L> {
     }
 
     #[inline(always)]
+    fn above_or(self, limit: f64, above: Self, otherwise: Self) -> Self {
+        let mut out = otherwise.0;
+        for ((v, x), a) in out.iter_mut().zip(self.0).zip(above.0) {
+            if x > limit {
+                *v = a;
+            }
+        }
+        Lanes(out)
+    }
+
+    #[inline(always)]
     fn positive_or_nan(self, a: Self, b: Self) -> Self {
         let mut out = self.0;
         for ((v, a), b) in out.iter_mut().zip(a.0).zip(b.0) {

@@ -26,12 +26,15 @@
 //! of threads. With the `parallel` feature the samples are rolled out on the current rayon pool.
 //!
 //! A dynamic model of one trailer rolls its samples out in groups through SIMD lanes
-//! ([`crate::lanes`]): four AVX2 lanes where the CPU has AVX2 (fixed or four casters), two SSE2
-//! lanes on fixed casters otherwise. The model's evaluations, the computed-torque inner loop and
-//! the RK4 stages run in lanes; each sample's noise, saturation and cost stay scalar. Each lane
-//! is its sample's scalar rollout bit for bit, so a cycle's result does not depend on the CPU.
+//! ([`crate::lanes`]): eight AVX-512 lanes where the CPU has AVX-512 F, DQ and VL, four AVX2
+//! lanes where it has AVX2 (fixed or four casters), two SSE2 lanes on fixed casters otherwise.
+//! The model's evaluations, the computed-torque inner loop, the RK4 stages, the commands, their
+//! saturation and their control costs run in lanes; each sample's noise draw and state cost
+//! stay scalar. Each lane is its sample's scalar rollout bit for bit, so a cycle's result does
+//! not depend on the CPU.
 
 use nalgebra::{SVector, Vector2};
+use num_traits::Zero;
 
 use crate::control::{Command, Controller, InnerLoop, Schedule};
 use crate::error::{Error, Result};
@@ -44,6 +47,7 @@ use crate::lanes::{lane, pack, Lanes};
 use crate::model::{LaneModel, Model};
 use crate::random::{mix, Stream, GOLDEN_GAMMA};
 use crate::reference::{wrap, Reference, ReferenceSample};
+use crate::scalar::Real;
 use crate::state::{with_sizes, SizedCall, State, THETA_Q};
 use crate::tick::{decide_observed, tick, Drive, Plant};
 use crate::vehicle::MAX_TRAILERS;
@@ -455,18 +459,23 @@ struct Rollouts<'a> {
     fresh: f64,
 }
 
-/// A sample's noise stream, its last command and its cost so far.
+/// A sample's noise stream and controller.
 struct Sample {
     /// The noise stream of (seed, cycle, sample).
     stream: Stream,
-    /// The correlated standard-normal noise of the last planning step.
-    colored: [f64; 2],
-    /// The command of the last planning step (at the first: the command applied last).
-    previous: Vector2<f64>,
     /// The controller the sample rolls out through (its own PI memory).
     controller: Controller,
+}
+
+/// What a sample carries from one planning step to the next, in `f64` or in lanes of samples
+/// (each lane its sample's `f64` values bit for bit).
+struct Steering<S> {
+    /// The correlated standard-normal noise of the last planning step.
+    colored: [S; 2],
+    /// The command of the last planning step (at the first: the command applied last).
+    previous: Vector2<S>,
     /// S so far.
-    cost: f64,
+    cost: S,
 }
 
 impl Rollouts<'_> {
@@ -484,9 +493,11 @@ impl Rollouts<'_> {
             controller_model: None,
         };
         let mut sample = self.start(k);
+        let mut steering = self.steering::<f64>();
         let mut state = *y;
         for (j, e) in noise.iter_mut().enumerate() {
-            let command = self.command(&mut sample, k, j, e);
+            let (command, applied) = self.steer(j, self.draw(&mut sample, k), &mut steering);
+            *e = applied;
             let t = self.t + j as f64 * step;
             let Ok((_, next)) = tick::<U, N, f64, f64>(
                 plant,
@@ -502,9 +513,10 @@ impl Rollouts<'_> {
                 return f64::INFINITY;
             };
             state = next;
-            self.reached::<U, N>(&mut sample, j, &state, &self.model.body_positions(&state));
+            let positions = self.model.body_positions(&state);
+            self.reached::<U, N>(&mut steering.cost, j, &state, &positions);
         }
-        sample.cost
+        steering.cost
     }
 
     /// Samples `first`, `first + 1`, … (one per entry of `costs`, at most the lanes' width)
@@ -573,11 +585,12 @@ impl Rollouts<'_> {
     /// Up to L samples through `lane_model` (L copies of the planner's model), see
     /// [`Rollouts::group`]. Each planning step does what [`tick`] does, in lanes where it can:
     /// the plant of every lane observed at once ([`Model::evaluate`] in lanes); each sample's
-    /// noise, command and saturation in its own scalar; the inner loop in lanes (per lane the
-    /// scalar operations: its solve is lane by lane), or for PI, whose anti-windup branches,
-    /// [`decide_observed`] per sample; the RK4 stages two to four in lanes; then each sample's
-    /// state cost. A lane whose sample failed, or that has no sample (the last group), is held
-    /// at its last state and does no scalar work. (One difference from the scalar tick, where
+    /// noise drawn in its own scalar (libm's logarithm, sine and cosine); the commands, their
+    /// saturation and costs in lanes ([`Rollouts::steer`]); the inner loop in lanes (per lane
+    /// the scalar operations: its solve is lane by lane), or for PI, whose anti-windup
+    /// branches, [`decide_observed`] per sample; the RK4 stages two to four in lanes; then each
+    /// sample's state cost. A lane whose sample failed, or that has no sample (the last group),
+    /// is held at its last state, and its results are not read. (One difference from the scalar tick, where
     /// the mass matrix is not positive definite, which only a non-finite state of a valid
     /// vehicle gives: there the scalar computed-torque loop solves for zero acceleration and
     /// the lanes for NaN; the step's state is non-finite either way, and the sample fails.)
@@ -603,10 +616,10 @@ impl Rollouts<'_> {
         };
         let mut samples: [Option<Sample>; L] =
             std::array::from_fn(|c| (c < count).then(|| self.start(first + c)));
+        let mut steering = self.steering::<Lanes<L>>();
         let mut states = [*y; L];
         let mut first_stages = [SVector::<f64, N>::zeros(); L];
         let mut inputs = [Vector2::<f64>::zeros(); L];
-        let mut velocities = [Vector2::<f64>::zeros(); L];
         // Computed torque (and ideal) keep no memory: the inner loop runs in lanes. PI's
         // anti-windup branches on each wheel's torque: it stays in each sample's scalar.
         let inner_in_lanes = self.controller.inner.kind != InnerLoop::Pi;
@@ -618,39 +631,44 @@ impl Rollouts<'_> {
             let t = self.t + j as f64 * step;
             let observed =
                 lane_model.evaluate_inlined::<U, N, Lanes<L>>(&packed, &Vector2::zeros());
+            let mut draws = [Lanes::<L>::zero(); 2];
             for (c, sample) in samples.iter_mut().enumerate() {
-                let Some(sample) = sample else { continue };
-                let command = self.command(sample, first + c, j, &mut noise[c * steps + j]);
-                if inner_in_lanes {
-                    // What `decide_observed` does first.
-                    velocities[c] = sample.controller.saturate(command);
-                    continue;
+                if let Some(sample) = sample {
+                    [draws[0].0[c], draws[1].0[c]] = self.draw(sample, first + c);
                 }
-                let decision = decide_observed::<U, N, f64, f64>(
-                    plant,
-                    &mut sample.controller,
-                    Drive::Input {
-                        torque: false,
-                        values: command,
-                    },
-                    None,
-                    t,
-                    &states[c],
-                    observed.lane(c, layout),
-                );
-                first_stages[c] = decision.derivative;
-                inputs[c] = decision.input;
             }
-            // The rest of `decide_observed` for a dynamic plant without disturbance: the
-            // torques of the inner loop are the input, and the observation the first stage.
+            let (commands, applied) = self.steer(j, draws, &mut steering);
+            for (c, sample) in samples.iter_mut().enumerate() {
+                if sample.is_some() {
+                    noise[c * steps + j] = lane(&applied, c);
+                }
+            }
             let (input, first_stage) = if inner_in_lanes {
-                let torque = lane_controller.inner_loop::<U>(
-                    pack(&velocities),
-                    &observed.speeds,
-                    &observed.terms,
-                );
+                // `decide_observed` for a dynamic plant without disturbance: the command
+                // saturated, the torques of the inner loop the input, and the observation the
+                // first stage.
+                let velocities = self.controller.saturate(commands);
+                let torque =
+                    lane_controller.inner_loop::<U>(velocities, &observed.speeds, &observed.terms);
                 (torque, lane_model.derivative_of(&observed, &torque))
             } else {
+                for (c, sample) in samples.iter_mut().enumerate() {
+                    let Some(sample) = sample else { continue };
+                    let decision = decide_observed::<U, N, f64, f64>(
+                        plant,
+                        &mut sample.controller,
+                        Drive::Input {
+                            torque: false,
+                            values: lane(&commands, c),
+                        },
+                        None,
+                        t,
+                        &states[c],
+                        observed.lane(c, layout),
+                    );
+                    first_stages[c] = decision.derivative;
+                    inputs[c] = decision.input;
+                }
                 (pack(&inputs), pack(&first_stages))
             };
             // `rk4!`, as `rk4_step_from` takes the tick's step: the model expanded here.
@@ -664,11 +682,13 @@ impl Rollouts<'_> {
             // Every lane's body positions at once (each its scalar walk's bits).
             let (robots, trailers) = lane_model.body_positions(&next);
             for (c, slot) in samples.iter_mut().enumerate() {
-                let Some(sample) = slot else { continue };
+                if slot.is_none() {
+                    continue;
+                }
                 let state = lane(&next, c);
                 if state.as_slice()[..dim].iter().all(|v| v.is_finite()) {
                     let positions = (lane(&robots, c), trailers.map(|p| lane(&p, c)));
-                    self.reached::<U, N>(sample, j, &state, &positions);
+                    self.reached::<U, N>(&mut steering.cost.0[c], j, &state, &positions);
                     states[c] = state;
                 } else {
                     // The tick's error: the sample failed, its cost ∞.
@@ -678,14 +698,14 @@ impl Rollouts<'_> {
             }
             packed = pack(&states);
         }
-        for (cost, sample) in costs.iter_mut().zip(samples) {
-            if let Some(sample) = sample {
-                *cost = sample.cost;
+        for ((cost, sample), lane_cost) in costs.iter_mut().zip(samples).zip(steering.cost.0) {
+            if sample.is_some() {
+                *cost = lane_cost;
             }
         }
     }
 
-    /// Sample `k`'s stream and memory before its first planning step.
+    /// Sample `k`'s stream and controller before its first planning step.
     fn start(&self, k: usize) -> Sample {
         let stream = Stream::new(mix(self
             .settings
@@ -694,65 +714,83 @@ impl Rollouts<'_> {
             .wrapping_add(k as u64)));
         Sample {
             stream,
-            colored: [0.0, 0.0],
-            previous: self.applied,
             controller: self.controller.clone(),
-            cost: 0.0,
         }
     }
 
-    /// The command of sample `k` at planning step `j`: its noise drawn (into `e`, as applied:
-    /// after saturation; none for sample 0), the smoothing and control costs of the step added.
-    fn command(
+    /// A sample's (or every lane's) steering before its first planning step: no noise yet,
+    /// the command applied last, no cost.
+    fn steering<S: Real>(&self) -> Steering<S> {
+        Steering {
+            colored: [S::zero(); 2],
+            previous: self.applied.map(S::from),
+            cost: S::zero(),
+        }
+    }
+
+    /// Sample `k`'s next pair of standard normals (zeros for sample 0, which draws none: the
+    /// nominal sequence itself).
+    #[inline(always)]
+    fn draw(&self, sample: &mut Sample, k: usize) -> [f64; 2] {
+        if k == 0 {
+            [0.0, 0.0]
+        } else {
+            sample.stream.normal_pair(1.0)
+        }
+    }
+
+    /// Planning step `j` of a sample, or of lanes of samples, from its standard normals
+    /// `draw`: the noise colored (at the stationary variance on the first step: zero stays
+    /// zero for sample 0), the command saturated, the smoothing and control costs added.
+    /// Returns the command and its noise as applied (after saturation, command − nominal).
+    #[inline(always)]
+    fn steer<S: Real>(
         &self,
-        sample: &mut Sample,
-        k: usize,
         j: usize,
-        e: &mut Vector2<f64>,
-    ) -> Vector2<f64> {
+        draw: [S; 2],
+        steering: &mut Steering<S>,
+    ) -> (Vector2<S>, Vector2<S>) {
         let settings = self.settings;
-        let sigma = settings.noise;
-        let nominal = self.nominal[j];
-        if k != 0 {
-            let rho = settings.correlation;
-            let [a, b] = sample.stream.normal_pair(1.0);
-            // The first step's noise is drawn at the stationary variance.
-            let (keep, new) = if j == 0 {
-                (0.0, 1.0)
-            } else {
-                (rho, self.fresh)
-            };
-            let colored = &mut sample.colored;
-            *colored = [keep * colored[0] + new * a, keep * colored[1] + new * b];
-        }
-        let colored = sample.colored;
+        let sigma = settings.noise.map(S::from);
+        let nominal = self.nominal[j].map(S::from);
+        let (keep, new) = if j == 0 {
+            (0.0, 1.0)
+        } else {
+            (settings.correlation, self.fresh)
+        };
+        let (keep, new) = (S::from(keep), S::from(new));
+        let colored = &mut steering.colored;
+        *colored = [
+            keep * colored[0] + new * draw[0],
+            keep * colored[1] + new * draw[1],
+        ];
         let wanted = nominal + Vector2::new(colored[0] * sigma[0], colored[1] * sigma[1]);
-        let command = sample.controller.saturate(wanted);
-        *e = command - nominal;
-        let change = command - sample.previous;
-        let [r_v, r_w] = settings.smoothing;
-        sample.cost += r_v * change[0] * change[0] + r_w * change[1] * change[1];
-        sample.previous = command;
-        let inverse_variance = self.inverse_variance;
-        sample.cost += settings.temperature
-            * (nominal[0] * inverse_variance[0] * e[0] + nominal[1] * inverse_variance[1] * e[1]);
-        command
+        let command = self.controller.saturate(wanted);
+        let applied = command - nominal;
+        let change = command - steering.previous;
+        let [r_v, r_w] = settings.smoothing.map(S::from);
+        steering.cost += r_v * change[0] * change[0] + r_w * change[1] * change[1];
+        steering.previous = command;
+        let [inverse_v, inverse_w] = self.inverse_variance.map(S::from);
+        steering.cost += S::from(settings.temperature)
+            * (nominal[0] * inverse_v * applied[0] + nominal[1] * inverse_w * applied[1]);
+        (command, applied)
     }
 
-    /// Adds the cost of `state`, reached at the end of planning step `j`, its bodies at
-    /// `positions` ([`Model::body_positions`]).
+    /// Adds to `cost` the cost of `state`, reached at the end of planning step `j`, its bodies
+    /// at `positions` ([`Model::body_positions`]).
     fn reached<const U: usize, const N: usize>(
         &self,
-        sample: &mut Sample,
+        cost: &mut f64,
         j: usize,
         state: &SVector<f64, N>,
         positions: &BodyPositions,
     ) {
         let settings = self.settings;
         let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], state, positions);
-        sample.cost += settings.step * (tracking + penalty);
+        *cost += settings.step * (tracking + penalty);
         if j + 1 == self.targets.len() {
-            sample.cost += settings.terminal * tracking;
+            *cost += settings.terminal * tracking;
         }
     }
 

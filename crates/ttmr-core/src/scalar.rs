@@ -93,6 +93,17 @@ pub trait Real:
         }
     }
 
+    /// `above` where x > limit, `otherwise` elsewhere (lane by lane for
+    /// [`crate::lanes::Lanes`]): the wheel-speed test of [`crate::control::Limits::apply`].
+    #[inline(always)]
+    fn above_or(self, limit: f64, above: Self, otherwise: Self) -> Self {
+        if self.re() > limit {
+            above
+        } else {
+            otherwise
+        }
+    }
+
     /// x where a > 0 and b > 0, NaN elsewhere (lane by lane for [`crate::lanes::Lanes`]): the
     /// positive-definiteness test of the 2 × 2 solve of eq (19).
     #[inline(always)]
