@@ -29,8 +29,9 @@
 //! ([`crate::lanes`]): eight AVX-512 lanes where the CPU has AVX-512 F, DQ and VL, four AVX2
 //! lanes where it has AVX2 (fixed or four casters), two SSE2 lanes on fixed casters otherwise.
 //! The model's evaluations, the computed-torque inner loop, the RK4 stages, the commands, their
-//! saturation and their control costs run in lanes; each sample's noise draw and state cost
-//! stay scalar. Each lane is its sample's scalar rollout bit for bit, so a cycle's result does
+//! saturation and their control costs run in lanes, and so do the sine and cosine of the noise
+//! draw (`crate::trig`'s); each sample's uniforms, their logarithm and its state cost stay
+//! scalar. Each lane is its sample's scalar rollout bit for bit, so a cycle's result does
 //! not depend on the CPU.
 
 use nalgebra::{SVector, Vector2};
@@ -583,19 +584,19 @@ impl Rollouts<'_> {
     }
 
     /// Up to L samples through `lane_model` (L copies of the planner's model), see
-    /// [`Rollouts::group`]. Each planning step does what [`tick`] does, in lanes where it can:
-    /// the plant of every lane observed at once ([`Model::evaluate`] in lanes); each sample's
-    /// noise drawn in its own scalar (libm's logarithm, sine and cosine); the commands, their
-    /// saturation and costs in lanes ([`Rollouts::steer`]); the inner loop in lanes (per lane
-    /// the scalar operations: its solve is lane by lane), or for PI, whose anti-windup
-    /// branches, [`decide_observed`] per sample; the RK4 stages two to four in lanes; then each
-    /// sample's state cost. A lane whose sample failed, or that has no sample (the last group),
-    /// is held at its last state, and its results are not read. (One difference from the scalar tick, where
-    /// the mass matrix is not positive definite, which only a non-finite state of a valid
-    /// vehicle gives: there the scalar computed-torque loop solves for zero acceleration and
-    /// the lanes for NaN; the step's state is non-finite either way, and the sample fails.)
-    /// Always inlined, so that [`Rollouts::lane_group_avx2`] and [`Rollouts::lane_group_avx512`]
-    /// compile the lane code with their instruction sets.
+    /// [`Rollouts::group`]. Each planning step does what [`tick`] does, in lanes where it can: the
+    /// plant of every lane observed at once ([`Model::evaluate`] in lanes); each sample's noise
+    /// drawn in its own scalar (libm's logarithm), its sine and cosine in lanes; the commands,
+    /// their saturation and costs in lanes ([`Rollouts::steer`]); the inner loop in lanes (per lane
+    /// the scalar operations: its solve is lane by lane), or for PI, whose anti-windup branches,
+    /// [`decide_observed`] per sample; the RK4 stages two to four in lanes; then each sample's
+    /// state cost. A lane whose sample failed, or that has no sample (the last group), is held at
+    /// its last state, and its results are not read. (One difference from the scalar tick, where
+    /// the mass matrix is not positive definite, which only a non-finite state of a valid vehicle
+    /// gives: there the scalar computed-torque loop solves for zero acceleration and the lanes for
+    /// NaN; the step's state is non-finite either way, and the sample fails.) Always inlined, so
+    /// that [`Rollouts::lane_group_avx2`] and [`Rollouts::lane_group_avx512`] compile the lane code
+    /// with their instruction sets.
     #[inline(always)]
     fn lane_group<const U: usize, const N: usize, const L: usize>(
         &self,
@@ -728,28 +729,33 @@ impl Rollouts<'_> {
         }
     }
 
-    /// Sample `k`'s next pair of standard normals (zeros for sample 0, which draws none: the
-    /// nominal sequence itself).
+    /// Sample `k`'s next pair of standard normals in polar form [r, θ]
+    /// ([`Stream::polar_normal`]; zeros for sample 0, which draws none: the nominal sequence
+    /// itself).
     #[inline(always)]
     fn draw(&self, sample: &mut Sample, k: usize) -> [f64; 2] {
         if k == 0 {
             [0.0, 0.0]
         } else {
-            sample.stream.normal_pair(1.0)
+            sample.stream.polar_normal()
         }
     }
 
-    /// Planning step `j` of a sample, or of lanes of samples, from its standard normals
-    /// `draw`: the noise colored (at the stationary variance on the first step: zero stays
-    /// zero for sample 0), the command saturated, the smoothing and control costs added.
-    /// Returns the command and its noise as applied (after saturation, command − nominal).
+    /// Planning step `j` of a sample, or of lanes of samples, from its pair of standard
+    /// normals in polar form `draw` ([`Rollouts::draw`]; the pair (r cos θ, r sin θ) with
+    /// [`Real::sin_cos`], in lanes for lanes): the noise colored (at the stationary variance
+    /// on the first step: zero stays zero for sample 0), the command saturated, the smoothing
+    /// and control costs added. Returns the command and its noise as applied (after
+    /// saturation, command − nominal).
     #[inline(always)]
     fn steer<S: Real>(
         &self,
         j: usize,
-        draw: [S; 2],
+        [radius, angle]: [S; 2],
         steering: &mut Steering<S>,
     ) -> (Vector2<S>, Vector2<S>) {
+        let (sin, cos) = angle.sin_cos();
+        let draw = [radius * cos, radius * sin];
         let settings = self.settings;
         let sigma = settings.noise.map(S::from);
         let nominal = self.nominal[j].map(S::from);

@@ -18,11 +18,17 @@ pub fn unit_interval(bits: u64) -> f64 {
 }
 
 /// Two independent normals of standard deviation `sigma` from two uniforms in (0, 1)
-/// (Box–Muller), as (r cos 2πu₂, r sin 2πu₂) with r = σ√(−2 ln u₁).
+/// (Box–Muller), as (r cos 2πu₂, r sin 2πu₂) with r = σ√(−2 ln u₁) (libm's sine and cosine).
 pub fn box_muller(u1: f64, u2: f64, sigma: f64) -> (f64, f64) {
-    let r = (-2.0 * u1.ln()).sqrt() * sigma;
-    let angle = 2.0 * std::f64::consts::PI * u2;
+    let [radius, angle] = polar(u1, u2);
+    let r = radius * sigma;
     (r * angle.cos(), r * angle.sin())
+}
+
+/// The polar form [√(−2 ln u₁), 2πu₂] of a standard-normal pair (Box–Muller) from two uniforms
+/// in (0, 1): the pair is (r cos θ, r sin θ), with the sine and cosine the caller picks.
+pub fn polar(u1: f64, u2: f64) -> [f64; 2] {
+    [(-2.0 * u1.ln()).sqrt(), 2.0 * std::f64::consts::PI * u2]
 }
 
 /// A stream of uniforms: draw k is `unit_interval(mix(seed + k·GOLDEN_GAMMA))`, k = 1, 2, ….
@@ -56,6 +62,13 @@ impl Stream {
         let (a, b) = box_muller(u1, u2, sigma);
         [a, b]
     }
+
+    /// The polar form [r, θ] of the next standard-normal pair ([`polar`] of the next two
+    /// uniforms): the pair is (r cos θ, r sin θ).
+    pub fn polar_normal(&mut self) -> [f64; 2] {
+        let (u1, u2) = (self.next_uniform(), self.next_uniform());
+        polar(u1, u2)
+    }
 }
 
 #[cfg(test)]
@@ -75,6 +88,41 @@ mod tests {
         }
         let variance = sum_sq / n as f64;
         assert!((variance - 4.0).abs() < 0.05, "variance {variance}");
+    }
+
+    /// The MPPI draw: the polar form with the model's sine and cosine is libm's Box–Muller
+    /// pair of the same uniforms to a few ulps, and standard normal (variance, kurtosis, the
+    /// two components uncorrelated).
+    #[test]
+    fn polar_pairs_with_the_models_trig_are_box_muller_pairs() {
+        let (mut polar_stream, mut libm_stream) = (Stream::new(11), Stream::new(11));
+        let n = 100_000;
+        let (mut sum_sq, mut sum_4, mut sum_ab) = (0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let [r, theta] = polar_stream.polar_normal();
+            let (sin, cos) = crate::trig::sin_cos(theta);
+            let (a, b) = (r * cos, r * sin);
+            let [a_libm, b_libm] = libm_stream.normal_pair(1.0);
+            for (ours, theirs) in [(a, a_libm), (b, b_libm)] {
+                assert!(
+                    (ours - theirs).abs() <= 4.0 * f64::EPSILON * r,
+                    "{ours} vs {theirs}"
+                );
+            }
+            sum_sq += a * a + b * b;
+            sum_4 += a.powi(4) + b.powi(4);
+            sum_ab += a * b;
+        }
+        let count = 2.0 * n as f64;
+        let variance = sum_sq / count;
+        let kurtosis = sum_4 / count / (variance * variance);
+        assert!((variance - 1.0).abs() < 0.02, "variance {variance}");
+        assert!((kurtosis - 3.0).abs() < 0.1, "kurtosis {kurtosis}");
+        assert!(
+            (sum_ab / n as f64).abs() < 0.02,
+            "correlation {}",
+            sum_ab / n as f64
+        );
     }
 
     #[test]
