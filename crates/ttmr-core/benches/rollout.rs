@@ -97,8 +97,10 @@ fn rollout(c: &mut Criterion) {
 
 /// Issue 16's MPPI-sized batch through `Stepper::rollouts`: 1,024 candidates × 100 RK4 steps of
 /// 20 ms under their own torques, every state kept, into a reused buffer: one thread, or rayon's
-/// global pool with `--features parallel`. Torques go through the lanes of `LaneModel` (four at
-/// a time with AVX2, else two on fixed casters).
+/// global pool with `--features parallel`. Torques go through the lanes of `LaneModel` (eight
+/// at a time with AVX-512, four with AVX2, else two on fixed casters). Each `…-one-at-a-time` row
+/// is the scalar path on the same inputs, for the lanes' ratio in the same run: one candidate
+/// per call, which is less than a group of lanes.
 fn rollouts(c: &mut Criterion) {
     let mut group = c.benchmark_group("rollouts-1024x100-20ms");
     group.sample_size(10);
@@ -132,6 +134,20 @@ fn rollouts(c: &mut Criterion) {
                 stepper
                     .rollouts(black_box(&start), &inputs, steps, &never, &mut states)
                     .expect("rollouts")
+            })
+        });
+        // The scalar path: one candidate per call is shorter than a group of lanes.
+        group.bench_function(format!("{name}-one-at-a-time"), |b| {
+            let mut alone = Vec::new();
+            b.iter(|| {
+                let mut failed = 0;
+                for candidate in inputs.chunks(steps) {
+                    failed += stepper
+                        .rollouts(black_box(&start), candidate, steps, &never, &mut alone)
+                        .expect("rollouts")
+                        .len();
+                }
+                failed
             })
         });
     }
