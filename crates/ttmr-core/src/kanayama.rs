@@ -4,7 +4,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use crate::reference::{wrap, ReferenceSample};
+use crate::reference::ReferenceSample;
 use crate::scalar::Real;
 
 /// Gains of the Kanayama law.
@@ -65,7 +65,7 @@ pub fn tracking_error<S: Real>(
     TrackingError {
         x: c * dx + s * dy,
         y: -s * dx + c * dy,
-        theta: heading_error.with_re(wrap(heading_error.re())),
+        theta: heading_error.wrap_angle(),
     }
 }
 

@@ -170,6 +170,26 @@ impl<const L: usize> Real for Lanes<L> {
         Lanes::splat(re)
     }
 
+    /// Each lane [`crate::reference::wrap`]ped, its bits: where every lane is within a period
+    /// (fmod would return it), the two conditional shifts as selects that vectorise.
+    #[inline(always)]
+    fn wrap_angle(self) -> Self {
+        use std::f64::consts::PI;
+        if self.0.iter().all(|x| x.abs() < 2.0 * PI) {
+            // `wrap`'s two branches exclude each other, so each tests the lane as given.
+            Lanes(self.0.map(|a| {
+                let above = if a > PI { a - 2.0 * PI } else { a };
+                if a <= -PI {
+                    a + 2.0 * PI
+                } else {
+                    above
+                }
+            }))
+        } else {
+            self.map(crate::reference::wrap)
+        }
+    }
+
     #[inline(always)]
     fn tanh(self) -> Self {
         self.map(f64::tanh)
@@ -379,5 +399,36 @@ mod tests {
             assert_eq!(x[k].0[0], scalar[k]);
             assert!(x[k].0[1].is_nan());
         }
+    }
+
+    #[test]
+    fn an_angle_wrapped_in_lanes_is_each_lane_s_wrap() {
+        use crate::reference::wrap;
+        use std::f64::consts::PI;
+        // The edges of both branches and of the period, four ulps either side, and −0.0.
+        let mut angles = vec![-0.0, 0.0];
+        for edge in [PI, -PI, 2.0 * PI, -2.0 * PI] {
+            for k in -4..=4_i64 {
+                angles.push(f64::from_bits((edge.to_bits() as i64 + k) as u64));
+            }
+        }
+        angles.extend((-2000..=2000).map(|i| f64::from(i) * 2.0 * PI / 1000.0 + 1e-3));
+        // Groups within a period (the selects), then groups with one lane beyond it (fmod in
+        // every lane), and NaN and infinities.
+        for group in angles.chunks(8) {
+            let mut lanes = Lanes([0.1; 8]);
+            lanes.0[..group.len()].copy_from_slice(group);
+            for (wrapped, angle) in lanes.wrap_angle().0.iter().zip(lanes.0) {
+                assert_eq!(wrapped.to_bits(), wrap(angle).to_bits(), "wrap({angle:e})");
+            }
+        }
+        let odd = Lanes([f64::NAN, 1e300, f64::INFINITY, -7.0, 3.0, -3.2, PI, -PI]);
+        for (wrapped, angle) in odd.wrap_angle().0.iter().zip(odd.0) {
+            assert_eq!(wrapped.to_bits(), wrap(angle).to_bits(), "wrap({angle:e})");
+        }
+        // A dual number keeps its derivative; f64 is `wrap`.
+        let dual = crate::scalar::Dual::<1>::variable(7.0, 0).wrap_angle();
+        assert_eq!((dual.re, dual.eps), (wrap(7.0), [1.0]));
+        assert_eq!(Real::wrap_angle(-4.0_f64).to_bits(), wrap(-4.0).to_bits());
     }
 }

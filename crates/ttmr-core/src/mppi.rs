@@ -47,7 +47,7 @@ use crate::integrate::rk4::rk4;
 use crate::lanes::{lane, pack, Lanes};
 use crate::model::{LaneModel, Model};
 use crate::random::{mix, Stream, GOLDEN_GAMMA};
-use crate::reference::{wrap, Reference, ReferenceSample};
+use crate::reference::{Reference, ReferenceSample};
 use crate::scalar::Real;
 use crate::state::{with_sizes, SizedCall, State, THETA_Q};
 use crate::tick::{decide_observed, tick, Drive, Plant};
@@ -515,7 +515,7 @@ impl Rollouts<'_> {
             };
             state = next;
             let positions = self.model.body_positions(&state);
-            self.reached::<U, N>(&mut steering.cost, j, &state, &positions);
+            self.reached(&mut steering.cost, j, &state, &positions);
         }
         steering.cost
     }
@@ -680,16 +680,22 @@ impl Rollouts<'_> {
                 &packed,
                 constants
             );
-            // Every lane's body positions at once (each its scalar walk's bits).
+            // Every lane's body positions at once (each its scalar walk's bits), and the state
+            // costs but the collision test in lanes: that one each sample alone.
             let (robots, trailers) = lane_model.body_positions(&next);
+            let (tracking, mut penalty, hitches) =
+                self.tracking_and_hitch(j, &next, trailers[layout.trailers - 1]);
             for (c, slot) in samples.iter_mut().enumerate() {
                 if slot.is_none() {
                     continue;
                 }
                 let state = lane(&next, c);
                 if state.as_slice()[..dim].iter().all(|v| v.is_finite()) {
-                    let positions = (lane(&robots, c), trailers.map(|p| lane(&p, c)));
-                    self.reached::<U, N>(&mut steering.cost.0[c], j, &state, &positions);
+                    let positions = || (lane(&robots, c), trailers.each_ref().map(|p| lane(p, c)));
+                    let hitches = std::array::from_fn(|i| hitches[i].0[c]);
+                    if self.collides(&state, &hitches, positions) {
+                        penalty.0[c] += self.settings.collision;
+                    }
                     states[c] = state;
                 } else {
                     // The tick's error: the sample failed, its cost ∞.
@@ -697,6 +703,8 @@ impl Rollouts<'_> {
                     *slot = None;
                 }
             }
+            // The lanes that failed or hold no sample add to costs that are not read.
+            self.add_state_cost(&mut steering.cost, j, tracking, penalty);
             packed = pack(&states);
         }
         for ((cost, sample), lane_cost) in costs.iter_mut().zip(samples).zip(steering.cost.0) {
@@ -785,53 +793,83 @@ impl Rollouts<'_> {
 
     /// Adds to `cost` the cost of `state`, reached at the end of planning step `j`, its bodies
     /// at `positions` ([`Model::body_positions`]).
-    fn reached<const U: usize, const N: usize>(
+    fn reached<const N: usize>(
         &self,
         cost: &mut f64,
         j: usize,
         state: &SVector<f64, N>,
         positions: &BodyPositions,
     ) {
+        let last = self.model.layout().trailers - 1;
+        let (tracking, hitch, hitches) = self.tracking_and_hitch(j, state, positions.1[last]);
+        let penalty = if self.collides(state, &hitches, || *positions) {
+            hitch + self.settings.collision
+        } else {
+            hitch
+        };
+        self.add_state_cost(cost, j, tracking, penalty);
+    }
+
+    /// The tracking cost of `state` against the reference sample of planning step `j`, the
+    /// last trailer's n at `n`, its hitch penalty, and its hitch angles (trailer by trailer):
+    /// for one sample in `f64`, for a group in lanes (each lane its sample's `f64` bits).
+    #[inline(always)]
+    fn tracking_and_hitch<S: Real, const N: usize>(
+        &self,
+        j: usize,
+        state: &SVector<S, N>,
+        n: Vector2<S>,
+    ) -> (S, S, [S; MAX_TRAILERS]) {
         let settings = self.settings;
-        let (tracking, penalty) = self.state_cost::<U, N>(&self.targets[j], state, positions);
-        *cost += settings.step * (tracking + penalty);
+        let layout = self.model.layout();
+        let r = &self.targets[j];
+        let theta_n = state[layout.theta_trailer(layout.trailers - 1)];
+        let (dx, dy) = (n.x - S::from(r.x), n.y - S::from(r.y));
+        let heading = (theta_n - S::from(r.theta)).wrap_angle();
+        let tracking = S::from(settings.position) * (dx * dx + dy * dy)
+            + S::from(settings.heading) * heading * heading;
+        let mut penalty = S::zero();
+        let mut hitches = [S::zero(); MAX_TRAILERS];
+        let mut previous = state[THETA_Q];
+        for (i, out) in hitches.iter_mut().enumerate().take(layout.trailers) {
+            let theta = state[layout.theta_trailer(i)];
+            let hitch = (theta - previous).wrap_angle();
+            penalty += S::from(settings.hitch) * hitch * hitch;
+            *out = hitch;
+            previous = theta;
+        }
+        (tracking, penalty, hitches)
+    }
+
+    /// Adds to `cost` (one sample's, or lanes of them) the state cost of planning step `j`: its
+    /// `tracking` and `penalty`, times the step, and at the last step the terminal tracking.
+    #[inline(always)]
+    fn add_state_cost<S: Real>(&self, cost: &mut S, j: usize, tracking: S, penalty: S) {
+        let settings = self.settings;
+        *cost += S::from(settings.step) * (tracking + penalty);
         if j + 1 == self.targets.len() {
-            *cost += settings.terminal * tracking;
+            *cost += S::from(settings.terminal) * tracking;
         }
     }
 
-    /// The tracking cost against the reference sample `r` and the penalties (hitch, collision)
-    /// of `state`, its bodies at `positions`.
-    fn state_cost<const U: usize, const N: usize>(
+    /// Whether `state` collides: some hitch angle of `hitches` beyond the limit, or else an
+    /// outline on an obstacle, its bodies at `positions()` (called only for that test).
+    fn collides<const N: usize>(
         &self,
-        r: &ReferenceSample,
         state: &SVector<f64, N>,
-        (robot, trailers): &BodyPositions,
-    ) -> (f64, f64) {
+        hitches: &[f64; MAX_TRAILERS],
+        positions: impl FnOnce() -> BodyPositions,
+    ) -> bool {
         let settings = self.settings;
-        let model = self.model;
-        let layout = model.layout();
-        let vehicle = model.vehicle();
-        let last = layout.trailers - 1;
-        let n = trailers[last];
-        let theta_n = state[layout.theta_trailer(last)];
-        let (dx, dy) = (n.x - r.x, n.y - r.y);
-        let heading = wrap(theta_n - r.theta);
-        let tracking =
-            settings.position * (dx * dx + dy * dy) + settings.heading * heading * heading;
-        let mut penalty = 0.0;
-        let mut previous = state[THETA_Q];
-        let mut beyond = false;
-        for i in 0..layout.trailers {
-            let theta = state[layout.theta_trailer(i)];
-            let hitch = wrap(theta - previous);
-            penalty += settings.hitch * hitch * hitch;
-            beyond |= hitch.abs() > settings.max_hitch_angle;
-            previous = theta;
-        }
-        let collides = beyond
+        let layout = self.model.layout();
+        let vehicle = self.model.vehicle();
+        let beyond = hitches[..layout.trailers]
+            .iter()
+            .any(|h| h.abs() > settings.max_hitch_angle);
+        beyond
             || (!self.obstacles.is_empty() && {
-                let mut hit = self.near(*robot, self.reaches[0])
+                let (robot, trailers) = positions();
+                let mut hit = self.near(robot, self.reaches[0])
                     && self.hits(&robot_outline(
                         &vehicle.robot,
                         robot.x,
@@ -852,11 +890,7 @@ impl Rollouts<'_> {
                         ));
                 }
                 hit
-            });
-        if collides {
-            penalty += settings.collision;
-        }
-        (tracking, penalty)
+            })
     }
 
     /// Whether some obstacle's bounding box meets the box of the disc of `reach` about `point`:

@@ -14,7 +14,7 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use crate::chain::ChainGeometry;
 use crate::kanayama::{kanayama, tracking_error, KanayamaGains, TrackingError};
 use crate::kinematics::{steady_hitch_angle, trailer_velocity_for_robot};
-use crate::reference::{wrap, ReferenceSample};
+use crate::reference::ReferenceSample;
 use crate::scalar::{Dual, Real};
 use crate::vehicle::{Vehicle, MAX_TRAILERS};
 
@@ -421,7 +421,7 @@ pub fn lqr<S: Real>(
     let mut z = SVector::<S, LQR_STATES>::zeros();
     z[0] = S::from(c_r) * dx + S::from(s_r) * dy;
     z[1] = S::from(-s_r) * dx + S::from(c_r) * dy;
-    z[2] = heading.with_re(wrap(heading.re()));
+    z[2] = heading.wrap_angle();
     for i in 0..poses.count {
         z[3 + i] = poses.hitch[i] - S::from(design.hitch[i]);
     }

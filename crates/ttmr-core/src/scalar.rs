@@ -66,6 +66,13 @@ pub trait Real:
     /// value is the `f64` function's, the derivative 1).
     fn with_re(self, re: f64) -> Self;
 
+    /// The angle x wrapped to (−π, π] by [`crate::reference::wrap`] (lane by lane for
+    /// [`crate::lanes::Lanes`]; for dual numbers x − 2πk, the derivatives unchanged).
+    #[inline(always)]
+    fn wrap_angle(self) -> Self {
+        self.with_re(crate::reference::wrap(self.re()))
+    }
+
     /// tanh x.
     fn tanh(self) -> Self;
 
