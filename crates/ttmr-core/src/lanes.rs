@@ -59,11 +59,15 @@ impl<const L: usize> Lanes<L> {
 }
 
 /// Lane `lane` of every component of a vector of lanes.
+#[inline(always)]
 pub fn lane<const L: usize, const N: usize>(
     vector: &SVector<Lanes<L>, N>,
     lane: usize,
 ) -> SVector<f64, N> {
-    vector.map(|v| v.0[lane])
+    // Each value read where it lies. `map` takes every component by value: the compiler
+    // stored each 64-byte component to the stack and read one lane back, a store-to-load
+    // forwarding stall per component (30 % of the AVX-512 MPPI kernel's perf samples).
+    SVector::from_fn(|k, _| vector[k].0[lane])
 }
 
 /// The vector of lanes whose lane i is `vectors[i]`.

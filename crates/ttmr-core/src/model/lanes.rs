@@ -37,7 +37,7 @@ impl<const U: usize, const L: usize> Evaluation<U, Lanes<L>> {
     /// for bit (the yaw rates and swivel rates of the `layout`'s trailers and casters; the
     /// unused entries zero, as the model leaves them).
     pub(crate) fn lane(&self, i: usize, layout: &StateLayout) -> Evaluation<U> {
-        let matrix = |m: &SMatrix<Lanes<L>, U, U>| m.map(|v| v.0[i]);
+        let matrix = |m: &SMatrix<Lanes<L>, U, U>| SMatrix::from_fn(|r, c| m[(r, c)].0[i]);
         let vector = |v: &SVector<Lanes<L>, U>| lane(v, i);
         let terms = &self.terms;
         let mut yaw_rates = [0.0; MAX_TRAILERS];
