@@ -380,6 +380,8 @@ impl<S: Real> Controller<S> {
     /// (`speeds` = current generalized speeds; U = number of speeds, only the first two are
     /// actuated). In any scalar: dual numbers give ∂τ/∂(command, state, PI memory), and the PI
     /// memory carries its own derivatives from tick to tick.
+    /// Always inlined, so that the lane kernels compile it with their instruction sets.
+    #[inline(always)]
     pub(crate) fn inner_loop<const U: usize>(
         &mut self,
         command: Vector2<S>,
@@ -429,6 +431,7 @@ impl<S: Real> Controller<S> {
 /// Generalized force on (v_q, ω_q) that gives them the accelerations `desired` when the other
 /// speeds (free trailer yaw) move as the dynamics dictate: solve [I 0; M_ua M_uu] u̇ =
 /// [desired; f_u − b_u], then F_a = (M u̇)_a + b_a − f_a.
+#[inline(always)]
 fn computed_force<const U: usize, S: Real>(
     terms: &DynamicTerms<U, S>,
     desired: &Vector2<S>,
@@ -459,6 +462,14 @@ fn computed_force<const U: usize, S: Real>(
         rhs[k] = desired[k];
     }
     let acceleration = S::solve_spd(&system, &rhs).unwrap_or_else(SVector::<S, U>::zeros);
-    let force = mass * acceleration + net;
-    Vector2::new(force[0], force[1])
+    // The two actuated rows of M u̇ + net, summed as nalgebra's product sums them (column by
+    // column), without its out-of-line gemv.
+    let row = |k: usize| {
+        let mut sum = mass[(k, 0)] * acceleration[0];
+        for j in 1..U {
+            sum = mass[(k, j)] * acceleration[j] + sum;
+        }
+        sum + net[k]
+    };
+    Vector2::new(row(0), row(1))
 }

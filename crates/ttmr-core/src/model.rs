@@ -572,6 +572,8 @@ impl<P: Real> Model<P> {
     }
 
     /// B̄ τ (eq 20): B̄ = (1/ρ_h) [[1, 1], [−w_q/2, w_q/2]], zero rows for the trailers' ω_n.
+    /// Always inlined, so that the lane kernels compile it with their instruction sets.
+    #[inline(always)]
     fn generalized_input<const U: usize, S: Real + From<P>>(
         &self,
         torque: &Vector2<S>,
