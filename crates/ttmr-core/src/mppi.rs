@@ -665,7 +665,7 @@ impl Rollouts<'_> {
                         None,
                         t,
                         &states[c],
-                        observed.lane(c, layout),
+                        &observed.lane(c, layout),
                     );
                     first_stages[c] = decision.derivative;
                     inputs[c] = decision.input;

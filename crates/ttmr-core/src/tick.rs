@@ -132,12 +132,12 @@ pub(crate) fn decide<const U: usize, const N: usize, P: Real, S: Real + From<P>>
     y: &SVector<S, N>,
 ) -> Decision<U, N, S> {
     let observed = plant.model.evaluate::<U, N, S>(y, &Vector2::zeros());
-    decide_observed(plant, controller, drive, disturbance, t, y, observed)
+    decide_observed(plant, controller, drive, disturbance, t, y, &observed)
 }
 
 /// [`decide`] with the plant already evaluated at `y` (zero input): `observed` is what
 /// `plant.model.evaluate` gives there, bit for bit (a lane of the lane model's evaluation, in
-/// lane runs).
+/// MPPI's samples).
 pub(crate) fn decide_observed<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
     plant: Plant<'_, P>,
     controller: &mut Controller<S>,
@@ -145,7 +145,27 @@ pub(crate) fn decide_observed<const U: usize, const N: usize, P: Real, S: Real +
     disturbance: Option<&mut TorqueDisturbance>,
     t: f64,
     y: &SVector<S, N>,
-    observed: Evaluation<U, S>,
+    observed: &Evaluation<U, S>,
+) -> Decision<U, N, S> {
+    let mut decision = decide_input(plant, controller, drive, disturbance, t, y, observed);
+    (decision.derivative, decision.tau_d) =
+        first_stage(plant.model, observed, &decision.state, &decision.input);
+    decision
+}
+
+/// [`decide_observed`] but its last step: the input decided, the decision's `derivative` and
+/// `tau_d` left zero for [`first_stage`] to give (lane runs compute it for all lanes at once).
+/// Always inlined, so that [`decide_observed`] (the scalar tick's) stays one function, without
+/// a call and a copy of the decision.
+#[inline(always)]
+pub(crate) fn decide_input<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
+    plant: Plant<'_, P>,
+    controller: &mut Controller<S>,
+    drive: Drive<'_, S>,
+    disturbance: Option<&mut TorqueDisturbance>,
+    t: f64,
+    y: &SVector<S, N>,
+    observed: &Evaluation<U, S>,
 ) -> Decision<U, N, S> {
     let model = plant.model;
     let layout = model.layout();
@@ -227,20 +247,6 @@ pub(crate) fn decide_observed<const U: usize, const N: usize, P: Real, S: Real +
     } else {
         torque
     };
-    // The observation is the integrator's first stage (same state; its terms do not depend on
-    // the input). Kinematic: the speeds changed, so the first stage is evaluated again.
-    let derivative = if kinematic {
-        model.state_derivative(&state, &input)
-    } else {
-        model.derivative_of(&observed, &input)
-    };
-    let tau_d = if kinematic {
-        observed.terms.swivel_bias
-    } else {
-        let first = layout.first_speed;
-        let acceleration = SVector::<S, U>::from_fn(|k, _| derivative[first + k]);
-        observed.terms.swivel_mass * acceleration + observed.terms.swivel_bias
-    };
     Decision {
         state,
         input,
@@ -250,9 +256,34 @@ pub(crate) fn decide_observed<const U: usize, const N: usize, P: Real, S: Real +
         reference,
         robot_position: observed.robot_position,
         speeds: observed.speeds,
-        tau_d,
-        derivative,
+        tau_d: SVector::zeros(),
+        derivative: SVector::zeros(),
     }
+}
+
+/// The first integrator stage ẋ of a decision at `state` under `input`, and τ̄_d there with the
+/// acceleration it gives (eqs 19, 21–23), from the plant's observation at the tick's state
+/// (`observed`; its terms do not depend on the input). Kinematic dynamics: the speeds of
+/// `state` were set to the command, so the stage is evaluated again. Always inlined, so that
+/// the lane kernels compile it with their instruction sets.
+#[inline(always)]
+pub(crate) fn first_stage<const U: usize, const N: usize, P: Real, S: Real + From<P>>(
+    model: &Model<P>,
+    observed: &Evaluation<U, S>,
+    state: &SVector<S, N>,
+    input: &Vector2<S>,
+) -> (SVector<S, N>, SVector<S, U>) {
+    if model.dynamics() == Dynamics::Kinematic {
+        return (
+            model.state_derivative(state, input),
+            observed.terms.swivel_bias,
+        );
+    }
+    let derivative = model.derivative_of(observed, input);
+    let first = model.layout().first_speed;
+    let acceleration = SVector::<S, U>::from_fn(|k, _| derivative[first + k]);
+    let tau_d = observed.terms.swivel_mass * acceleration + observed.terms.swivel_bias;
+    (derivative, tau_d)
 }
 
 /// How the plant is integrated over a tick.

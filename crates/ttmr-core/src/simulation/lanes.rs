@@ -2,8 +2,9 @@
 //! and step by RK4 go [`lane_width`] at a time through one lane model
 //! ([`Model::lanes`](crate::model::Model::lanes)), each in its own lane with its own
 //! parameters, state, controller, input and step. Per tick the lane model evaluates every
-//! lane's plant at once (the observation and first RK4 stage), each lane's controller decides
-//! on its own (control laws are scalar), and the other three RK4 stages run in lanes again.
+//! lane's plant at once (the observation), each lane's controller decides its input on its
+//! own (control laws are scalar), and the first RK4 stage with τ̄_d and the other three stages
+//! run in lanes again.
 //! Every lane operation is its lane's f64 operation, so each run's record is what it gives
 //! alone, bit for bit (its wall time aside). A lane whose run ends (t_end, a jackknife, an
 //! error) takes the next run at once; the others do not wait.
@@ -26,7 +27,7 @@ use crate::lanes::{lane, pack, Lanes};
 use crate::model::{Dynamics, Evaluation, Isa, Model};
 use crate::scenario::Method;
 use crate::state::{with_sizes, SizedCall};
-use crate::tick::{rk4_advanced, Decision};
+use crate::tick::{first_stage, rk4_advanced, Decision};
 
 use super::state::RunState;
 use super::{Record, Simulation};
@@ -138,8 +139,9 @@ struct Slot<'s, const U: usize, const N: usize> {
     /// The run's index in the group.
     index: usize,
     run: RunState<'s, U, N>,
-    /// The tick's decision and the time it integrates to.
-    decision: Option<(Decision<U, N>, f64)>,
+    /// The tick's decision (its first stage and τ̄_d not yet given), the time it integrates
+    /// to and whether it is the run's last (only recorded).
+    decision: Option<(Decision<U, N>, f64, bool)>,
 }
 
 impl SizedCall for LaneRun<'_, '_> {
@@ -174,12 +176,11 @@ impl LaneRun<'_, '_> {
         let mut results: Vec<Option<Result<Record>>> = simulations.iter().map(|_| None).collect();
         let mut queue = 0..simulations.len();
         let mut slots: [Option<Slot<'_, U, N>>; L] = std::array::from_fn(|_| None);
-        // Each lane's model, state, first stage, input and step (an idle lane keeps its
+        // Each lane's model, state, input and step (an idle lane keeps its
         // last: lanes do not mix, so whatever it computes touches no other lane).
         let mut models: [&Model; L] = [simulations[0].model(); L];
         let mut lane_model = None;
         let mut states = [SVector::<f64, N>::zeros(); L];
-        let mut first_stages = [SVector::<f64, N>::zeros(); L];
         let mut inputs = [Vector2::<f64>::zeros(); L];
         let mut steps = [0.0; L];
         loop {
@@ -228,7 +229,7 @@ impl LaneRun<'_, '_> {
             let Some(lane_model) = lane_model.as_ref() else {
                 continue;
             };
-            // Stage one: every lane's plant observed at once, then each lane decides.
+            // Stage one: every lane's plant observed at once, then each lane decides its input.
             let packed = pack(&states);
             let observed = kernels.observe(lane_model, &packed);
             let layout = lane_model.layout();
@@ -242,48 +243,56 @@ impl LaneRun<'_, '_> {
                         continue;
                     }
                 };
-                let decision = s.run.decide(Some(observed.lane(k, layout)));
-                s.run.decided(&decision, last);
-                if last {
-                    if let Some(s) = slot.take() {
-                        results[s.index] = Some(Ok(s.run.finish()));
-                    }
-                    continue;
-                }
-                let t_next = s.run.next_time();
+                let decision = s.run.decide_input(&observed.lane(k, layout));
+                // The last tick is only recorded: its lane integrates nothing that is read.
+                let t_next = if last { s.run.t } else { s.run.next_time() };
                 steps[k] = t_next - s.run.t;
                 // decision.state is the state observed (dynamic plants: `lane_ready`).
-                first_stages[k] = decision.derivative;
                 inputs[k] = decision.input;
-                s.decision = Some((decision, t_next));
+                s.decision = Some((decision, t_next, last));
             }
             if slots.iter().all(Option::is_none) {
                 continue;
             }
-            // Stages two to four in lanes, each lane with its own step.
+            // The first stages with τ̄_d, and stages two to four, in lanes, each lane with its
+            // own step.
             let input = pack(&inputs);
             let step = [
                 Lanes(steps.map(|h| 0.5 * h)),
                 Lanes(steps),
                 Lanes(steps.map(|h| h / 6.0)),
             ];
-            let next = kernels.stages(lane_model, &packed, &pack(&first_stages), &input, step);
+            let (first_stages, tau_d, next) =
+                kernels.stages(lane_model, &observed, &packed, &input, step);
             for (k, slot) in slots.iter_mut().enumerate() {
                 let Some(s) = slot.as_mut() else { continue };
-                let Some((decision, t_next)) = s.decision.take() else {
+                // The decision stays in its slot: moving it out was a `memcpy` call per lane
+                // and tick, whose stores the reads of it below waited for.
+                let Some((decision, t_next, last)) = s.decision.as_mut() else {
                     continue;
                 };
+                let (t_next, last) = (*t_next, *last);
+                decision.derivative = lane(&first_stages, k);
+                decision.tau_d = lane(&tau_d, k);
+                let decision = &*decision;
                 let run = &mut s.run;
+                run.decided(decision, last);
+                if last {
+                    if let Some(s) = slot.take() {
+                        results[s.index] = Some(Ok(s.run.finish()));
+                    }
+                    continue;
+                }
                 let jackknife_angle = Some(run.jackknife_angle());
                 let outcome = rk4_advanced(
                     run.plant.model,
-                    &decision,
+                    decision,
                     lane(&next, k),
                     run.t,
                     steps[k],
                     jackknife_angle,
                 )
-                .and_then(|advanced| run.advanced(&decision, advanced, t_next, progress));
+                .and_then(|advanced| run.advanced(decision, advanced, t_next, progress));
                 match outcome {
                     Ok(false) => states[k] = run.y,
                     Ok(true) => {
@@ -315,7 +324,7 @@ struct Kernels<const U: usize, const N: usize, const L: usize> {
     /// [`observe`], compiled for the instruction set the kernels were chosen for.
     observe: ObserveKernel<U, N, L>,
     /// [`stages`], likewise.
-    stages: StagesKernel<N, L>,
+    stages: StagesKernel<U, N, L>,
 }
 
 /// The signature of [`observe`] and its compilations.
@@ -323,13 +332,21 @@ type ObserveKernel<const U: usize, const N: usize, const L: usize> =
     unsafe fn(&Model<Lanes<L>>, &SVector<Lanes<L>, N>) -> Evaluation<U, Lanes<L>>;
 
 /// The signature of [`stages`] and its compilations.
-type StagesKernel<const N: usize, const L: usize> = unsafe fn(
+type StagesKernel<const U: usize, const N: usize, const L: usize> = unsafe fn(
     &Model<Lanes<L>>,
-    &SVector<Lanes<L>, N>,
+    &Evaluation<U, Lanes<L>>,
     &SVector<Lanes<L>, N>,
     &Vector2<Lanes<L>>,
     [Lanes<L>; 3],
-) -> SVector<Lanes<L>, N>;
+) -> Stages<U, N, L>;
+
+/// What [`stages`] gives every lane: the first RK4 stage, τ̄_d with it (eqs 21–23) and the
+/// state one step on.
+type Stages<const U: usize, const N: usize, const L: usize> = (
+    SVector<Lanes<L>, N>,
+    SVector<Lanes<L>, U>,
+    SVector<Lanes<L>, N>,
+);
 
 impl<const U: usize, const N: usize> Kernels<U, N, 4> {
     /// Four lanes: with AVX2 where `isa` (this CPU's) has it, else SSE2.
@@ -338,13 +355,13 @@ impl<const U: usize, const N: usize> Kernels<U, N, 4> {
         if isa >= Isa::Avx2 {
             return Kernels {
                 observe: observe_avx2::<U, N, 4>,
-                stages: stages_avx2::<N, 4>,
+                stages: stages_avx2::<U, N, 4>,
             };
         }
         let _ = isa;
         Kernels {
             observe: observe::<U, N, 4>,
-            stages: stages::<N, 4>,
+            stages: stages::<U, N, 4>,
         }
     }
 }
@@ -355,7 +372,7 @@ impl<const U: usize, const N: usize> Kernels<U, N, 8> {
     fn eight() -> Self {
         Kernels {
             observe: observe_avx512::<U, N, 8>,
-            stages: stages_avx512::<N, 8>,
+            stages: stages_avx512::<U, N, 8>,
         }
     }
 }
@@ -371,18 +388,19 @@ impl<const U: usize, const N: usize, const L: usize> Kernels<U, N, L> {
         unsafe { (self.observe)(lane_model, state) }
     }
 
-    /// RK4 stages two to four from `first_stage` under `input`, each lane with its own step
-    /// (`step` = [h/2, h, h/6]): what `rk4_step_from` gives each lane, bit for bit.
+    /// The first RK4 stage under `input` from the lanes' observation at `state` (with τ̄_d),
+    /// then stages two to four, each lane with its own step (`step` = [h/2, h, h/6]): what
+    /// `first_stage` and `rk4_step_from` give each lane, bit for bit.
     fn stages(
         &self,
         lane_model: &Model<Lanes<L>>,
+        observed: &Evaluation<U, Lanes<L>>,
         state: &SVector<Lanes<L>, N>,
-        first_stage: &SVector<Lanes<L>, N>,
         input: &Vector2<Lanes<L>>,
         step: [Lanes<L>; 3],
-    ) -> SVector<Lanes<L>, N> {
+    ) -> Stages<U, N, L> {
         // SAFETY: as in `observe`.
-        unsafe { (self.stages)(lane_model, state, first_stage, input, step) }
+        unsafe { (self.stages)(lane_model, observed, state, input, step) }
     }
 }
 
@@ -409,14 +427,14 @@ macro_rules! compiled_kernels {
         #[doc = concat!("The CPU must have ", $name, ".")]
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
-        unsafe fn $stages<const N: usize, const L: usize>(
+        unsafe fn $stages<const U: usize, const N: usize, const L: usize>(
             lane_model: &Model<Lanes<L>>,
+            observed: &Evaluation<U, Lanes<L>>,
             state: &SVector<Lanes<L>, N>,
-            first_stage: &SVector<Lanes<L>, N>,
             input: &Vector2<Lanes<L>>,
             step: [Lanes<L>; 3],
-        ) -> SVector<Lanes<L>, N> {
-            stages(lane_model, state, first_stage, input, step)
+        ) -> Stages<U, N, L> {
+            stages(lane_model, observed, state, input, step)
         }
     };
 }
@@ -438,23 +456,25 @@ fn observe<const U: usize, const N: usize, const L: usize>(
     lane_model.evaluate_inlined::<U, N, Lanes<L>>(state, &Vector2::zeros())
 }
 
-/// [`Kernels::stages`]'s body, always inlined: `rk4!` expands the model here (a closure
-/// would be compiled on its own, without AVX2).
+/// [`Kernels::stages`]'s body, always inlined: `first_stage` and `rk4!` expand the model here
+/// (a closure would be compiled on its own, without AVX2).
 #[inline(always)]
-fn stages<const N: usize, const L: usize>(
+fn stages<const U: usize, const N: usize, const L: usize>(
     lane_model: &Model<Lanes<L>>,
+    observed: &Evaluation<U, Lanes<L>>,
     state: &SVector<Lanes<L>, N>,
-    first_stage: &SVector<Lanes<L>, N>,
     input: &Vector2<Lanes<L>>,
     step: [Lanes<L>; 3],
-) -> SVector<Lanes<L>, N> {
-    rk4!(
+) -> Stages<U, N, L> {
+    let (first, tau_d) = first_stage(lane_model, observed, state, input);
+    let next = rk4!(
         |_time, at| lane_model.state_derivative_inlined(at, input),
-        Some(*first_stage),
+        Some(first),
         [0.0; 3],
         state,
         step
-    )
+    );
+    (first, tau_d, next)
 }
 
 #[cfg(test)]

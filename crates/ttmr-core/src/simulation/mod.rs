@@ -234,7 +234,7 @@ impl SizedCall for Run<'_, '_> {
         let jackknife_angle = run.jackknife_angle();
         loop {
             let last = run.begin()?;
-            let decision = run.decide(None);
+            let decision = run.decide();
             run.decided(&decision, last);
             if last {
                 break;

@@ -19,7 +19,7 @@ use crate::random::Stream;
 use crate::resolve::Resolved;
 use crate::scenario::Method;
 use crate::tick::{
-    decide_observed, worst_hitch, Advanced, Decision, Drive, Held, Integrator, Plant,
+    decide_input, decide_observed, worst_hitch, Advanced, Decision, Drive, Held, Integrator, Plant,
     TorqueDisturbance,
 };
 
@@ -164,15 +164,27 @@ impl<'a, const U: usize, const N: usize> RunState<'a, U, N> {
         Ok(last)
     }
 
-    /// The tick's decision at (`t`, `y`), from the plant evaluated there (`observed`) or, if
-    /// `None`, evaluating it.
-    pub fn decide(&mut self, observed: Option<Evaluation<U>>) -> Decision<U, N> {
-        let observed = observed.unwrap_or_else(|| {
-            self.plant
-                .model
-                .evaluate::<U, N, f64>(&self.y, &Vector2::zeros())
-        });
+    /// The tick's decision at (`t`, `y`), evaluating the plant there.
+    pub fn decide(&mut self) -> Decision<U, N> {
+        let observed = self
+            .plant
+            .model
+            .evaluate::<U, N, f64>(&self.y, &Vector2::zeros());
         decide_observed(
+            self.plant,
+            &mut self.controller,
+            Drive::Controller(self.resolved.reference.as_ref()),
+            Some(&mut self.disturbance),
+            self.t,
+            &self.y,
+            &observed,
+        )
+    }
+
+    /// The tick's decision at (`t`, `y`) from the plant evaluated there (`observed`), but its
+    /// first stage and τ̄_d ([`decide_input`]): a lane run computes them in lanes.
+    pub fn decide_input(&mut self, observed: &Evaluation<U>) -> Decision<U, N> {
+        decide_input(
             self.plant,
             &mut self.controller,
             Drive::Controller(self.resolved.reference.as_ref()),
