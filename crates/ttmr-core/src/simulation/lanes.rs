@@ -378,7 +378,8 @@ impl<const U: usize, const N: usize> Kernels<U, N, 8> {
 }
 
 impl<const U: usize, const N: usize, const L: usize> Kernels<U, N, L> {
-    /// Every lane's plant at its state (zero input): the observation and the first RK4 stage.
+    /// Every lane's plant at its state (zero input): the observation, from which [`stages`]
+    /// gives the first RK4 stage under each lane's input.
     fn observe(
         &self,
         lane_model: &Model<Lanes<L>>,
