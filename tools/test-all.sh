@@ -21,20 +21,25 @@ echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo clippy: the CLI without its default features (no Parquet, no PDF/PNG)"
 cargo clippy -p ttmr-cli --release --no-default-features -- -D warnings
+echo "== cargo clippy: ttmr-core alone (without the parallel feature, as the docs' examples build it)"
+cargo clippy -p ttmr-core --release --all-targets -- -D warnings
 echo "== cargo test"
 cargo test --workspace --release
+target_dir=$(cargo metadata --format-version 1 --no-deps |
+  python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 if [ -d crates/ttmr-core/examples ]; then
+  # `cargo test` has built the examples. `cargo run -p ttmr-core --example NAME`, as the docs
+  # write it, would compile ttmr-core once more with the features of ttmr-core alone (minutes);
+  # the clippy step above checks that build.
   for example in crates/ttmr-core/examples/*.rs; do
     name=$(basename "$example" .rs)
     echo "== example $name"
-    cargo run --release -q -p ttmr-core --example "$name" > /dev/null
+    "$target_dir/release/examples/$name" > /dev/null
   done
 fi
 if [ -f tools/test-python.sh ]; then
   echo "== python"
   # The CLI binary `cargo test` built (its tests run it), so the Python tests need not build it.
-  target_dir=$(cargo metadata --format-version 1 --no-deps |
-    python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
   if [ -z "${TTMR_BIN:-}" ] && [ -x "$target_dir/release/ttmr" ]; then
     export TTMR_BIN="$target_dir/release/ttmr"
   fi
