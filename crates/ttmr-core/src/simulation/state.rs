@@ -19,7 +19,7 @@ use crate::random::Stream;
 use crate::resolve::Resolved;
 use crate::scenario::Method;
 use crate::tick::{
-    decide_input, decide_observed, worst_hitch, Advanced, Decision, Drive, Held, Integrator, Plant,
+    decide_input, first_stage, worst_hitch, Advanced, Decision, Drive, Held, Integrator, Plant,
     TorqueDisturbance,
 };
 
@@ -164,21 +164,21 @@ impl<'a, const U: usize, const N: usize> RunState<'a, U, N> {
         Ok(last)
     }
 
-    /// The tick's decision at (`t`, `y`), evaluating the plant there.
+    /// The tick's decision at (`t`, `y`), evaluating the plant there: [`Self::decide_input`],
+    /// then its first stage ẋ and τ̄_d (eqs 19, 21–23), as `tick::decide_observed` does.
     pub fn decide(&mut self) -> Decision<U, N> {
         let observed = self
             .plant
             .model
             .evaluate::<U, N, f64>(&self.y, &Vector2::zeros());
-        decide_observed(
-            self.plant,
-            &mut self.controller,
-            Drive::Controller(self.resolved.reference.as_ref()),
-            Some(&mut self.disturbance),
-            self.t,
-            &self.y,
+        let mut decision = self.decide_input(&observed);
+        (decision.derivative, decision.tau_d) = first_stage(
+            self.plant.model,
             &observed,
-        )
+            &decision.state,
+            &decision.input,
+        );
+        decision
     }
 
     /// The tick's decision at (`t`, `y`) from the plant evaluated there (`observed`), but its
