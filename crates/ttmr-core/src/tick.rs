@@ -12,7 +12,7 @@
 //! constant over the period (zero-order hold). A run records between the two stages; a stepper
 //! calls [`tick`].
 
-use nalgebra::{SVector, Vector2};
+use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::control::{Command, Controller, TrackedPoses};
 use crate::error::{Error, Result};
@@ -282,8 +282,30 @@ pub(crate) fn first_stage<const U: usize, const N: usize, P: Real, S: Real + Fro
     let derivative = model.derivative_of(observed, input);
     let first = model.layout().first_speed;
     let acceleration = SVector::<S, U>::from_fn(|k, _| derivative[first + k]);
-    let tau_d = observed.terms.swivel_mass * acceleration + observed.terms.swivel_bias;
+    let terms = &observed.terms;
+    let mut tau_d = terms.swivel_bias;
+    for (row, tau) in tau_d.iter_mut().enumerate() {
+        *tau = product_row(&terms.swivel_mass, row, &acceleration) + *tau;
+    }
     (derivative, tau_d)
+}
+
+/// Row `row` of M v as nalgebra's `M * v` computes it (column by column, each term
+/// `(1·M_ij)·v_j + 1·sum`), so the same bits in every scalar, dual numbers included. Always
+/// inlined: nalgebra's product stays a call to its gemv inside the lane kernels, compiled for
+/// the baseline instruction set.
+#[inline(always)]
+fn product_row<S: Real, const U: usize>(
+    matrix: &SMatrix<S, U, U>,
+    row: usize,
+    vector: &SVector<S, U>,
+) -> S {
+    let one = S::one();
+    let mut sum = one * matrix[(row, 0)] * vector[0];
+    for column in 1..U {
+        sum = one * matrix[(row, column)] * vector[column] + one * sum;
+    }
+    sum
 }
 
 /// How the plant is integrated over a tick.

@@ -34,17 +34,51 @@ macro_rules! rk4 {
         for stage in usize::from(first.is_some())..4 {
             let ($time, $at) = match stage {
                 0 => (t, *y),
-                1 => (t_half, y + k[0] * half),
-                2 => (t_half, y + k[1] * half),
-                _ => (t_full, y + k[2] * step),
+                1 => (t_half, $crate::integrate::rk4::along(y, &k[0], half)),
+                2 => (t_half, $crate::integrate::rk4::along(y, &k[1], half)),
+                _ => (t_full, $crate::integrate::rk4::along(y, &k[2], step)),
             };
             let $at = &$at;
             k[stage] = $f;
         }
-        y + (k[0] + (k[1] + k[2]) * $crate::integrate::rk4::scalar_like(y, 2.0) + k[3]) * sixth
+        $crate::integrate::rk4::combined(y, &k, sixth)
     }};
 }
 pub(crate) use rk4;
+
+/// A stage's point `y + k·h` (for [`rk4!`]), component by component as nalgebra's `&y + k * h`
+/// computes it (k_i·h, then y_i + that): the same bits. Always inlined, so that a
+/// `#[target_feature]` kernel compiles it with its instruction set: nalgebra's `&Matrix +
+/// Matrix` stayed a call there, compiled for the baseline (SSE2 adds of eight-lane vectors,
+/// whose narrow stores the kernel then read back as wide loads).
+#[inline(always)]
+pub(crate) fn along<S: Real, const N: usize>(
+    y: &SVector<S, N>,
+    k: &SVector<S, N>,
+    h: S,
+) -> SVector<S, N> {
+    let mut point = *y;
+    for i in 0..N {
+        point[i] = y[i] + k[i] * h;
+    }
+    point
+}
+
+/// The step's end `y + (k1 + (k2 + k3)·2 + k4)·sixth` (for [`rk4!`]), component by component
+/// in nalgebra's order of operations (the same bits), always inlined like [`along`].
+#[inline(always)]
+pub(crate) fn combined<S: Real, const N: usize>(
+    y: &SVector<S, N>,
+    k: &[SVector<S, N>; 4],
+    sixth: S,
+) -> SVector<S, N> {
+    let two = S::from(2.0);
+    let mut end = *y;
+    for i in 0..N {
+        end[i] = y[i] + ((k[0][i] + (k[1][i] + k[2][i]) * two + k[3][i]) * sixth);
+    }
+    end
+}
 
 /// `value` in the scalar of `like` (for [`rk4!`], which names no type).
 #[inline(always)]
