@@ -424,7 +424,13 @@ impl<S: Real> Controller<S> {
                 )
             }
         };
-        torque.map(|t| t.clamp_to(-self.inner.max_torque, self.inner.max_torque))
+        // Each component clamped by name, not by nalgebra's `map`, which stays a call (compiled
+        // for the baseline) inside MPPI's lane kernels.
+        let limit = self.inner.max_torque;
+        Vector2::new(
+            torque[0].clamp_to(-limit, limit),
+            torque[1].clamp_to(-limit, limit),
+        )
     }
 }
 
